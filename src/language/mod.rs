@@ -1,0 +1,474 @@
+//! The study language: parsing source text into a syntax tree with spans.
+//!
+//! The grammar lives in `grammar/study.pest`. Parsing only checks the shape
+//! of the text; `crate::study::check` gives it meaning.
+
+pub mod ast;
+pub mod diagnostic;
+
+use ast::*;
+use diagnostic::{Diagnostic, Span, Spanned};
+use pest::Parser;
+use pest::iterators::Pair;
+
+#[derive(pest_derive::Parser)]
+#[grammar = "../grammar/study.pest"]
+struct StudyParser;
+
+/// Parse a study file into its syntax tree.
+///
+/// A syntax error stops the parse; the returned diagnostic says where and
+/// what was expected there.
+pub fn parse(source: &str) -> Result<Document, Vec<Diagnostic>> {
+    let mut pairs = StudyParser::parse(Rule::file, source).map_err(|e| vec![syntax_error(e)])?;
+    let file = pairs.next().expect("the file rule always yields one pair");
+    let mut items = Vec::new();
+    for pair in file.into_inner() {
+        match pair.as_rule() {
+            Rule::block => items.push(Item::Block(block(pair))),
+            Rule::sweep => items.push(Item::Sweep(sweep(pair))),
+            Rule::output => items.push(Item::Output(OutputItem {
+                names: parts(pair).map(spanned_str).collect(),
+            })),
+            Rule::claim => items.push(Item::Claim(claim(pair))),
+            Rule::EOI => {}
+            r => unreachable!("unexpected top-level rule {r:?}"),
+        }
+    }
+    Ok(Document { items })
+}
+
+/// The children of a pair without the keyword tokens.
+fn parts(pair: Pair<'_, Rule>) -> impl Iterator<Item = Pair<'_, Rule>> {
+    pair.into_inner().filter(|p| {
+        !matches!(
+            p.as_rule(),
+            Rule::kw_sweep
+                | Rule::kw_output
+                | Rule::kw_claim
+                | Rule::kw_for
+                | Rule::kw_check
+                | Rule::kw_in
+        )
+    })
+}
+
+fn spanned_str(pair: Pair<'_, Rule>) -> Spanned<String> {
+    Spanned::new(pair.as_str().to_string(), pair.as_span().into())
+}
+
+fn block(pair: Pair<'_, Rule>) -> Block {
+    let span: Span = pair.as_span().into();
+    let text = pair.as_str();
+    let mut inner = pair.into_inner().peekable();
+    let keyword = spanned_str(inner.next().expect("block keyword"));
+    let mut name = None;
+    let mut kind = None;
+    let mut fields = Vec::new();
+    for p in inner {
+        match p.as_rule() {
+            Rule::ident => {
+                // The first ident after the keyword is the name unless it
+                // follows `=`, in which case it is the kind.
+                let between =
+                    &text[keyword.span.end - span.start..p.as_span().start() - span.start];
+                if between.contains('=') {
+                    kind = Some(spanned_str(p));
+                } else {
+                    name = Some(spanned_str(p));
+                }
+            }
+            Rule::body => fields = p.into_inner().map(field).collect(),
+            r => unreachable!("unexpected block part {r:?}"),
+        }
+    }
+    Block {
+        keyword,
+        name,
+        kind,
+        fields,
+        span,
+    }
+}
+
+fn field(pair: Pair<'_, Rule>) -> Field {
+    let mut inner = pair.into_inner();
+    let key = spanned_str(inner.next().expect("field key"));
+    let value = inner.next().map(value);
+    Field { key, value }
+}
+
+fn value(pair: Pair<'_, Rule>) -> Spanned<Value> {
+    let span: Span = pair.as_span().into();
+    let v = match pair.as_rule() {
+        Rule::quantity => Value::Quantity(quantity(pair)),
+        Rule::vector => {
+            let mut numbers = Vec::new();
+            let mut unit = None;
+            for p in pair.into_inner() {
+                match p.as_rule() {
+                    Rule::number => numbers.push(number(p)),
+                    Rule::unit => unit = Some(spanned_str(p)),
+                    r => unreachable!("unexpected vector part {r:?}"),
+                }
+            }
+            Value::Vector(numbers, unit)
+        }
+        Rule::list => Value::List(pair.into_inner().map(value).collect()),
+        Rule::range => Value::Range(range(pair)),
+        Rule::string => {
+            let inner = pair.into_inner().next().expect("string inner").as_str();
+            Value::Str(unescape(inner))
+        }
+        Rule::boolean => Value::Bool(pair.as_str() == "true"),
+        Rule::ident => Value::Ident(pair.as_str().to_string()),
+        r => unreachable!("unexpected value rule {r:?}"),
+    };
+    Spanned::new(v, span)
+}
+
+fn unescape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    let mut chars = s.chars();
+    while let Some(c) = chars.next() {
+        if c == '\\' {
+            match chars.next() {
+                Some('n') => out.push('\n'),
+                Some('t') => out.push('\t'),
+                Some(other) => out.push(other),
+                None => {}
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+fn number(pair: Pair<'_, Rule>) -> NumberLit {
+    NumberLit {
+        text: pair.as_str().to_string(),
+        span: pair.as_span().into(),
+    }
+}
+
+fn quantity(pair: Pair<'_, Rule>) -> QuantityLit {
+    let mut inner = pair.into_inner();
+    let number = number(inner.next().expect("quantity number"));
+    let unit = inner.next().map(spanned_str);
+    QuantityLit { number, unit }
+}
+
+fn range(pair: Pair<'_, Rule>) -> RangeLit {
+    let mut inner = pair.into_inner();
+    let start = quantity(inner.next().expect("range start"));
+    let end = quantity(inner.next().expect("range end"));
+    let division = inner.next().map(|d| {
+        let rule = d.as_rule();
+        let q = quantity(d.into_inner().next().expect("range division quantity"));
+        match rule {
+            Rule::range_step => RangeDivision::Step(q),
+            _ => RangeDivision::Count(q),
+        }
+    });
+    RangeLit {
+        start,
+        end,
+        division,
+    }
+}
+
+fn sweep(pair: Pair<'_, Rule>) -> SweepItem {
+    let span: Span = pair.as_span().into();
+    let mut inner = parts(pair);
+    let path_pair = inner.next().expect("sweep path");
+    let path_span: Span = path_pair.as_span().into();
+    let path = path_pair.into_inner().map(spanned_str).collect();
+    let values = value(inner.next().expect("sweep values"));
+    SweepItem {
+        path,
+        path_span,
+        values,
+        span,
+    }
+}
+
+fn claim(pair: Pair<'_, Rule>) -> ClaimItem {
+    let span: Span = pair.as_span().into();
+    let mut inner = parts(pair);
+    let name = spanned_str(inner.next().expect("claim name"));
+    let mut fields = Vec::new();
+    let mut fors = Vec::new();
+    let mut checks = Vec::new();
+    for p in inner {
+        match p.as_rule() {
+            Rule::field => fields.push(field(p)),
+            Rule::claim_for => {
+                let mut it = parts(p);
+                let var = spanned_str(it.next().expect("for variable"));
+                let dom = it.next().expect("for domain");
+                let domain = match dom.as_rule() {
+                    Rule::ident_list => {
+                        ForDomain::Names(dom.into_inner().map(spanned_str).collect())
+                    }
+                    _ => ForDomain::All(spanned_str(dom)),
+                };
+                fors.push(ClaimFor { var, domain });
+            }
+            Rule::claim_check => {
+                let cspan: Span = p.as_span().into();
+                let text = p.as_str().trim_start_matches("check").trim().to_string();
+                let mut it = parts(p);
+                let lhs = expr(it.next().expect("check lhs"));
+                let cmp = it.next().expect("check comparison");
+                let comparison = match cmp.as_rule() {
+                    Rule::cmp_in => {
+                        let mut c = parts(cmp);
+                        let lo = expr(c.next().expect("band low"));
+                        let hi = expr(c.next().expect("band high"));
+                        ComparisonLit::In(lo, hi)
+                    }
+                    Rule::cmp_within => {
+                        let mut c = cmp.into_inner();
+                        let tol = quantity(c.next().expect("tolerance"));
+                        let target = expr(c.next().expect("target"));
+                        ComparisonLit::Within(tol, target)
+                    }
+                    _ => {
+                        let mut c = cmp.into_inner();
+                        let rel = spanned_str(c.next().expect("relation"));
+                        let rhs = expr(c.next().expect("rhs"));
+                        ComparisonLit::Relation(rel, rhs)
+                    }
+                };
+                checks.push(CheckLit {
+                    lhs,
+                    comparison,
+                    text,
+                    span: cspan,
+                });
+            }
+            r => unreachable!("unexpected claim part {r:?}"),
+        }
+    }
+    ClaimItem {
+        name,
+        fields,
+        fors,
+        checks,
+        span,
+    }
+}
+
+fn expr(pair: Pair<'_, Rule>) -> Expr {
+    match pair.as_rule() {
+        Rule::expr | Rule::term => {
+            let mut inner = pair.into_inner();
+            let mut acc = expr(inner.next().expect("operand"));
+            while let Some(op) = inner.next() {
+                let rhs = expr(inner.next().expect("right operand"));
+                let op = match op.as_str() {
+                    "+" => BinOp::Add,
+                    "-" => BinOp::Sub,
+                    "*" => BinOp::Mul,
+                    _ => BinOp::Div,
+                };
+                let span = Span::new(acc.span().start, rhs.span().end);
+                acc = Expr::Binary(Box::new(acc), op, Box::new(rhs), span);
+            }
+            acc
+        }
+        Rule::negated => {
+            let span: Span = pair.as_span().into();
+            Expr::Neg(
+                Box::new(expr(pair.into_inner().next().expect("negated operand"))),
+                span,
+            )
+        }
+        Rule::quantity => Expr::Quantity(quantity(pair)),
+        Rule::metric_ref => {
+            let span: Span = pair.as_span().into();
+            let mut inner = pair.into_inner();
+            let name = spanned_str(inner.next().expect("metric name"));
+            let pattern = inner
+                .next()
+                .expect("case pattern")
+                .into_inner()
+                .map(spanned_str)
+                .collect();
+            Expr::Metric {
+                name,
+                pattern,
+                span,
+            }
+        }
+        r => unreachable!("unexpected expression rule {r:?}"),
+    }
+}
+
+/// Turn a pest error into a diagnostic that names what was expected in words.
+fn syntax_error(e: pest::error::Error<Rule>) -> Diagnostic {
+    use pest::error::{ErrorVariant, InputLocation};
+    let (start, end) = match e.location {
+        InputLocation::Pos(p) => (p, p + 1),
+        InputLocation::Span((s, t)) => (s, t.max(s + 1)),
+    };
+    let expected = match &e.variant {
+        ErrorVariant::ParsingError { positives, .. } => {
+            let mut words: Vec<&str> = positives.iter().map(|r| describe(*r)).collect();
+            words.sort_unstable();
+            words.dedup();
+            match words.len() {
+                0 => "expected something else here".to_string(),
+                1 => format!("expected {}", words[0]),
+                _ => {
+                    let last = words.pop().unwrap_or_default();
+                    format!("expected {} or {}", words.join(", "), last)
+                }
+            }
+        }
+        ErrorVariant::CustomError { message } => message.clone(),
+    };
+    let mut d = Diagnostic::new("syntax error", Span::new(start, end)).expected(expected.clone());
+    d.hint = Some(if expected.contains("`}`") {
+        "every `{` needs a matching `}`; fields are `name = value`, separated by commas or new lines".into()
+    } else if expected.contains("a value") {
+        "a value is a number with a unit (`13.6 MPa`), a vector `(x, y, z)`, a list `[a, b]`, a range `a .. b step s`, a string or a name".into()
+    } else {
+        "items are blocks such as `material name = kind { ... }`, or `sweep`, `output` and `claim`"
+            .into()
+    });
+    d
+}
+
+fn describe(rule: Rule) -> &'static str {
+    match rule {
+        Rule::block | Rule::item | Rule::sweep | Rule::output | Rule::claim => {
+            "an item (block, sweep, output or claim)"
+        }
+        Rule::ident | Rule::path => "a name",
+        Rule::body => "`{`",
+        Rule::field => "a field or `}`",
+        Rule::quantity
+        | Rule::number
+        | Rule::vector
+        | Rule::list
+        | Rule::range
+        | Rule::string
+        | Rule::boolean => "a value",
+        Rule::unit => "a unit",
+        Rule::claim_for | Rule::claim_check => "`for`, `check` or a field",
+        Rule::expr | Rule::term | Rule::metric_ref | Rule::negated => "an expression",
+        Rule::cmp_in | Rule::cmp_within | Rule::cmp_op | Rule::relation => {
+            "a comparison (`in [a, b]`, `within x of y`, `<`, `>`)"
+        }
+        Rule::add_op | Rule::mul_op => "an operator",
+        Rule::ident_list => "a list of names",
+        Rule::case_pattern => "a case pattern such as `ssm/walking`",
+        Rule::range_step | Rule::range_count => "`step` or `count`",
+        Rule::EOI => "end of file",
+        _ => "something else",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_blocks_with_names_kinds_and_fields() {
+        let doc = parse(
+            "material cartilage = neo_hookean { G = 13.6 MPa, incompressible }\nmesh { layers = 4 }",
+        )
+        .unwrap();
+        let Item::Block(b) = &doc.items[0] else {
+            panic!()
+        };
+        assert_eq!(b.keyword.node, "material");
+        assert_eq!(b.name.as_ref().unwrap().node, "cartilage");
+        assert_eq!(b.kind.as_ref().unwrap().node, "neo_hookean");
+        assert_eq!(b.fields.len(), 2);
+        let Some(Spanned {
+            node: Value::Quantity(q),
+            ..
+        }) = &b.fields[0].value
+        else {
+            panic!()
+        };
+        assert_eq!(q.number.text, "13.6");
+        assert_eq!(q.unit.as_ref().unwrap().node, "MPa");
+        assert!(b.fields[1].value.is_none());
+        let Item::Block(m) = &doc.items[1] else {
+            panic!()
+        };
+        assert!(m.name.is_none() && m.kind.is_none());
+    }
+
+    #[test]
+    fn kind_without_name() {
+        let doc = parse("variant = sphere").unwrap();
+        let Item::Block(b) = &doc.items[0] else {
+            panic!()
+        };
+        assert!(b.name.is_none());
+        assert_eq!(b.kind.as_ref().unwrap().node, "sphere");
+    }
+
+    #[test]
+    fn parses_vectors_ranges_lists() {
+        let doc = parse(
+            "load w = walking { force = (67.7, -23.6, -235.8) %BW }\nsweep material.c.G = 10 MPa .. 20 MPa step 5 MPa\nsweep x.y = [1 mm, 2 mm]",
+        )
+        .unwrap();
+        let Item::Block(b) = &doc.items[0] else {
+            panic!()
+        };
+        let Some(Spanned {
+            node: Value::Vector(v, Some(u)),
+            ..
+        }) = &b.fields[0].value
+        else {
+            panic!()
+        };
+        assert_eq!(v.len(), 3);
+        assert_eq!(u.node, "%BW");
+        let Item::Sweep(s) = &doc.items[1] else {
+            panic!()
+        };
+        assert_eq!(s.path.len(), 3);
+        assert!(matches!(s.values.node, Value::Range(_)));
+    }
+
+    #[test]
+    fn parses_claims() {
+        let doc = parse(
+            "claim c {\n text = \"x\"\n for L in loads\n for V in [a, b]\n check peak[V/L] / peak[ssm/L] in [1.5, 2.5]\n check area[a/b] within 30% of 3.59 MPa\n check -x[a] + 2 * y[b] >= 0 MPa\n}",
+        )
+        .unwrap();
+        let Item::Claim(c) = &doc.items[0] else {
+            panic!()
+        };
+        assert_eq!(c.fors.len(), 2);
+        assert_eq!(c.checks.len(), 3);
+        assert!(matches!(c.checks[0].lhs, Expr::Binary(_, BinOp::Div, _, _)));
+        assert!(matches!(c.checks[1].comparison, ComparisonLit::Within(..)));
+    }
+
+    #[test]
+    fn number_then_keyword_is_not_a_unit() {
+        let doc = parse("claim c { check a[b] / 2 in [1, 2] }").unwrap();
+        assert_eq!(doc.items.len(), 1);
+    }
+
+    #[test]
+    fn syntax_error_points_at_the_problem() {
+        let err = parse("material c = neo_hookean { G = }").unwrap_err();
+        assert_eq!(err.len(), 1);
+        assert_eq!(err[0].span.start, 31);
+        assert!(
+            err[0].expected.as_deref().unwrap().contains("a value"),
+            "{:?}",
+            err[0]
+        );
+    }
+}

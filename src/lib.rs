@@ -1,0 +1,12 @@
+//! arthro: reproducible finite-element studies of cartilage contact in the
+//! hip and knee.
+//!
+//! The pipeline, one module per stage:
+//! `language` (parse) → `study` (check, expand into cases) → `geometry` →
+//! `mesh` → `fe` (solve) → `measure` → `claims`; `runner` keys, caches and
+//! schedules the stages, `record` writes every run to MCAP, `report` renders
+//! tables and files.
+
+pub mod language;
+pub mod measure;
+pub mod study;

@@ -1,0 +1,220 @@
+//! Measures: the named metrics a case can report, and the stage that
+//! produces each. Metrics are plain numbers in SI keyed by name, so claims and
+//! reports treat every stage alike.
+
+use crate::study::units::Dimension as D;
+use crate::study::units::Dimension;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// The stages of a case, in pipeline order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Stage {
+    /// Specimen + variant → surfaces, fits, thickness.
+    Geometry,
+    /// Surfaces → hex mesh and its quality.
+    Mesh,
+    /// Mesh + materials + load → displacements and contact pressure.
+    Solve,
+}
+
+impl Stage {
+    /// Lower-case name used in keys, logs and tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Geometry => "geometry",
+            Stage::Mesh => "mesh",
+            Stage::Solve => "solve",
+        }
+    }
+
+    /// Whether this version of arthro computes the stage.
+    pub fn implemented(self) -> bool {
+        matches!(self, Stage::Geometry | Stage::Mesh)
+    }
+}
+
+/// One metric a study may request or a claim may test.
+#[derive(Debug, Clone, Copy)]
+pub struct MetricSpec {
+    /// Its name in the language.
+    pub name: &'static str,
+    /// Its dimension.
+    pub dim: Dimension,
+    /// The stage that produces it.
+    pub stage: Stage,
+    /// What it is.
+    pub doc: &'static str,
+}
+
+const fn m(name: &'static str, dim: Dimension, stage: Stage, doc: &'static str) -> MetricSpec {
+    MetricSpec {
+        name,
+        dim,
+        stage,
+        doc,
+    }
+}
+
+/// Every metric arthro knows.
+pub const METRICS: &[MetricSpec] = &[
+    m(
+        "femur_sphere_radius",
+        D::LENGTH,
+        Stage::Geometry,
+        "best-fit sphere radius of the femoral bone-cartilage interface",
+    ),
+    m(
+        "femur_sphere_error",
+        D::LENGTH,
+        Stage::Geometry,
+        "RMS distance of femoral interface nodes to that sphere (Eq. 4)",
+    ),
+    m(
+        "acetabulum_sphere_radius",
+        D::LENGTH,
+        Stage::Geometry,
+        "best-fit sphere radius of the acetabular bone-cartilage interface",
+    ),
+    m(
+        "acetabulum_sphere_error",
+        D::LENGTH,
+        Stage::Geometry,
+        "RMS distance of acetabular interface nodes to that sphere",
+    ),
+    m(
+        "femur_conchoid_a",
+        D::LENGTH,
+        Stage::Geometry,
+        "conchoid r = a + b cos(theta): a, femur",
+    ),
+    m(
+        "femur_conchoid_b",
+        D::LENGTH,
+        Stage::Geometry,
+        "conchoid b, femur",
+    ),
+    m(
+        "femur_conchoid_error",
+        D::LENGTH,
+        Stage::Geometry,
+        "RMS distance to the best-fit conchoid, femur",
+    ),
+    m(
+        "acetabulum_conchoid_a",
+        D::LENGTH,
+        Stage::Geometry,
+        "conchoid a, acetabulum",
+    ),
+    m(
+        "acetabulum_conchoid_b",
+        D::LENGTH,
+        Stage::Geometry,
+        "conchoid b, acetabulum",
+    ),
+    m(
+        "acetabulum_conchoid_error",
+        D::LENGTH,
+        Stage::Geometry,
+        "RMS distance to the best-fit conchoid, acetabulum",
+    ),
+    m(
+        "femoral_thickness_mean",
+        D::LENGTH,
+        Stage::Geometry,
+        "mean femoral cartilage thickness",
+    ),
+    m(
+        "femoral_thickness_min",
+        D::LENGTH,
+        Stage::Geometry,
+        "minimum femoral cartilage thickness",
+    ),
+    m(
+        "femoral_thickness_max",
+        D::LENGTH,
+        Stage::Geometry,
+        "maximum femoral cartilage thickness",
+    ),
+    m(
+        "acetabular_thickness_mean",
+        D::LENGTH,
+        Stage::Geometry,
+        "mean acetabular cartilage thickness",
+    ),
+    m(
+        "acetabular_thickness_min",
+        D::LENGTH,
+        Stage::Geometry,
+        "minimum acetabular cartilage thickness",
+    ),
+    m(
+        "acetabular_thickness_max",
+        D::LENGTH,
+        Stage::Geometry,
+        "maximum acetabular cartilage thickness",
+    ),
+    m(
+        "elements",
+        D::NONE,
+        Stage::Mesh,
+        "hex elements in the model",
+    ),
+    m("nodes", D::NONE, Stage::Mesh, "nodes in the model"),
+    m(
+        "cartilage_elements",
+        D::NONE,
+        Stage::Mesh,
+        "hex elements in cartilage layers",
+    ),
+    m(
+        "min_scaled_jacobian",
+        D::NONE,
+        Stage::Mesh,
+        "smallest scaled Jacobian over all elements (1 = perfect)",
+    ),
+    m(
+        "max_aspect_ratio",
+        D::NONE,
+        Stage::Mesh,
+        "largest element aspect ratio",
+    ),
+    m(
+        "peak_pressure",
+        D::PRESSURE,
+        Stage::Solve,
+        "largest contact pressure on the acetabular cartilage",
+    ),
+    m(
+        "mean_pressure",
+        D::PRESSURE,
+        Stage::Solve,
+        "mean contact pressure over elements above the threshold",
+    ),
+    m(
+        "contact_area",
+        D::AREA,
+        Stage::Solve,
+        "area of elements whose pressure exceeds the threshold",
+    ),
+    m(
+        "contact_force",
+        D::FORCE,
+        Stage::Solve,
+        "total contact force (to balance the applied load)",
+    ),
+    m(
+        "contact_ap",
+        D::LENGTH,
+        Stage::Solve,
+        "anterior (+) / posterior (-) position of the pressure-weighted contact centroid",
+    ),
+];
+
+/// The spec of a metric by name.
+pub fn metric(name: &str) -> Option<&'static MetricSpec> {
+    METRICS.iter().find(|m| m.name == name)
+}
+
+/// Metric values of one case, in SI, sorted by name.
+pub type Metrics = BTreeMap<String, f64>;

@@ -1,0 +1,1347 @@
+//! Checking a syntax tree into a [`Study`]: names resolved, units converted to
+//! SI, defaults filled in, and every mistake reported, not just the first.
+
+use super::model::*;
+use super::schema::{self, BlockSpec, FieldSpec, FieldType, KindSpec};
+use super::units::{self, Dimension, UnitError};
+use crate::language::ast::{self, Document, Item, QuantityLit, Value};
+use crate::language::diagnostic::{Diagnostic, Span, Spanned, did_you_mean};
+use crate::measure;
+use std::collections::{BTreeMap, BTreeSet};
+
+/// Parse and check a study source in one go.
+pub fn check_source(source: &str) -> Result<Study, Vec<Diagnostic>> {
+    let doc = crate::language::parse(source)?;
+    check(&doc)
+}
+
+/// Check a parsed study.
+pub fn check(doc: &Document) -> Result<Study, Vec<Diagnostic>> {
+    let mut cx = Checker::default();
+    cx.run(doc)
+}
+
+#[derive(Default)]
+struct Checker {
+    errors: Vec<Diagnostic>,
+}
+
+/// Names of the three collections a case is made from.
+const CASE_AXES: [&str; 3] = ["specimen", "variant", "load"];
+
+impl Checker {
+    fn err(&mut self, d: Diagnostic) {
+        self.errors.push(d);
+    }
+
+    fn run(&mut self, doc: &Document) -> Result<Study, Vec<Diagnostic>> {
+        let mut study_block: Option<(Entity, Span)> = None;
+        let mut by_keyword: BTreeMap<&str, Vec<Entity>> = BTreeMap::new();
+        let mut singletons: BTreeMap<&str, Span> = BTreeMap::new();
+        let mut sweeps = Vec::new();
+        let mut outputs: Vec<Spanned<String>> = Vec::new();
+        let mut claims = Vec::new();
+
+        for item in &doc.items {
+            match item {
+                Item::Block(b) => {
+                    let Some(spec) = schema::block(&b.keyword.node) else {
+                        self.err(
+                            Diagnostic::new(
+                                format!("unknown block `{}`", b.keyword.node),
+                                b.keyword.span,
+                            )
+                            .expected(format!(
+                                "expected one of: {}",
+                                schema::keywords().collect::<Vec<_>>().join(", ")
+                            ))
+                            .maybe_hint(did_you_mean(&b.keyword.node, schema::keywords())),
+                        );
+                        continue;
+                    };
+                    if !spec.repeated {
+                        if singletons.contains_key(spec.keyword) {
+                            self.err(
+                                Diagnostic::new(
+                                    format!("a study has one `{}` block", spec.keyword),
+                                    b.keyword.span,
+                                )
+                                .expected("this is a second one")
+                                .hint(format!(
+                                    "merge its fields into the first `{}` block",
+                                    spec.keyword
+                                )),
+                            );
+                            continue;
+                        }
+                        singletons.insert(spec.keyword, b.keyword.span);
+                    }
+                    let Some(entity) = self.block(b, spec) else {
+                        continue;
+                    };
+                    if spec.keyword == "study" {
+                        study_block = Some((entity, b.span));
+                    } else {
+                        by_keyword.entry(spec.keyword).or_default().push(entity);
+                    }
+                }
+                Item::Sweep(s) => sweeps.push(s),
+                Item::Output(o) => outputs.extend(o.names.iter().cloned()),
+                Item::Claim(c) => claims.push(c),
+            }
+        }
+
+        // Duplicate names within a collection.
+        for (kw, ents) in &by_keyword {
+            let mut seen: BTreeMap<&str, Span> = BTreeMap::new();
+            for e in ents {
+                if let Some(_first) = seen.get(e.name.as_str()) {
+                    self.err(
+                        Diagnostic::new(format!("duplicate {kw} name `{}`", e.name), e.span)
+                            .expected(format!("each {kw} needs its own name"))
+                            .hint("rename one of them"),
+                    );
+                } else {
+                    seen.insert(&e.name, e.span);
+                }
+            }
+        }
+        // Case names are made of specimen, variant and load names, so those must not collide.
+        let mut axis_names: BTreeMap<String, &str> = BTreeMap::new();
+        for kw in CASE_AXES {
+            for e in by_keyword.get(kw).into_iter().flatten() {
+                if let Some(other) = axis_names.get(&e.name) {
+                    if *other != kw {
+                        self.err(
+                            Diagnostic::new(
+                                format!("`{}` names both a {other} and a {kw}", e.name),
+                                e.span,
+                            )
+                            .expected("case names must be unambiguous")
+                            .hint("rename the variant, load or specimen"),
+                        );
+                    }
+                } else {
+                    axis_names.insert(e.name.clone(), kw);
+                }
+            }
+        }
+
+        let take = |m: &mut BTreeMap<&str, Vec<Entity>>, k: &str| m.remove(k).unwrap_or_default();
+        let specimens = take(&mut by_keyword, "specimen");
+        let materials = take(&mut by_keyword, "material");
+        let variants = take(&mut by_keyword, "variant");
+        let mut loads = take(&mut by_keyword, "load");
+        let mesh = take(&mut by_keyword, "mesh")
+            .pop()
+            .unwrap_or_else(|| self.defaults("mesh"));
+        let solver = take(&mut by_keyword, "solver")
+            .pop()
+            .unwrap_or_else(|| self.defaults("solver"));
+
+        let (name, meta) = match study_block {
+            Some((e, _)) => {
+                let meta = Meta {
+                    title: e.text("title").map(String::from),
+                    reference: e.text("reference").or(e.text("doi")).map(String::from),
+                    notes: e.text("notes").map(String::from),
+                };
+                (e.name.clone(), meta)
+            }
+            None => {
+                self.err(
+                    Diagnostic::new("missing `study` block", Span::new(0, 0))
+                        .expected("a study starts with `study name { title = \"...\" }`")
+                        .hint("the study's name names its run folder"),
+                );
+                (String::new(), Meta::default())
+            }
+        };
+        for (kw, list) in [
+            ("specimen", &specimens),
+            ("variant", &variants),
+            ("load", &loads),
+        ] {
+            if list.is_empty() && study_block_present(&name) {
+                self.err(
+                    Diagnostic::new(format!("the study defines no {kw}"), Span::new(0, 0))
+                        .expected(format!("at least one `{kw}` block"))
+                        .hint("cases are specimens x variants x loads"),
+                );
+            }
+        }
+
+        // Material references of specimens.
+        let material_names: Vec<&str> = materials.iter().map(|m| m.name.as_str()).collect();
+        for s in &specimens {
+            for key in ["cartilage", "bone"] {
+                if let Some(m) = s.text(key)
+                    && !material_names.contains(&m)
+                {
+                    let span = s.span;
+                    self.err(
+                        Diagnostic::new(format!("unknown material `{m}`"), span)
+                            .expected(format!("`{key}` must name a material defined in the study"))
+                            .maybe_hint(did_you_mean(m, material_names.iter().copied())),
+                    );
+                }
+            }
+        }
+        // %BW loads need every specimen to have a body weight.
+        if loads
+            .iter()
+            .any(|l| l.params.contains_key("force_bw") || l.params.contains_key("magnitude_bw"))
+        {
+            for s in &specimens {
+                if s.number("body_weight").is_none() {
+                    self.err(
+                        Diagnostic::new(
+                            format!("specimen `{}` has no body weight", s.name),
+                            s.span,
+                        )
+                        .expected("a load is given in %BW")
+                        .hint("add `body_weight = 800 N` (for example) to the specimen"),
+                    );
+                }
+            }
+        }
+        for l in &mut loads {
+            normalise_direction(l);
+        }
+
+        let study_entities = Collections {
+            specimens: &specimens,
+            materials: &materials,
+            variants: &variants,
+            loads: &loads,
+            mesh: &mesh,
+            solver: &solver,
+        };
+        let sweeps: Vec<Sweep> = sweeps
+            .into_iter()
+            .filter_map(|s| self.sweep(s, &study_entities))
+            .collect();
+        // Two sweeps of one parameter would make duplicate cases.
+        let mut swept = BTreeSet::new();
+        for s in &sweeps {
+            if !swept.insert(s.target.clone()) {
+                self.err(
+                    Diagnostic::new(format!("`{}` is swept twice", s.target), s.span)
+                        .expected("one sweep per parameter")
+                        .hint("merge the values into one list"),
+                );
+            }
+        }
+
+        let mut output_names = Vec::new();
+        for o in &outputs {
+            if measure::metric(&o.node).is_none() {
+                self.err(
+                    Diagnostic::new(format!("unknown output `{}`", o.node), o.span)
+                        .expected("expected a metric name")
+                        .maybe_hint(did_you_mean(
+                            &o.node,
+                            measure::METRICS.iter().map(|m| m.name),
+                        )),
+                );
+            } else if !output_names.contains(&o.node) {
+                output_names.push(o.node.clone());
+            }
+        }
+
+        let mut claim_names = BTreeSet::new();
+        let mut checked_claims = Vec::new();
+        for c in claims {
+            if !claim_names.insert(c.name.node.clone()) {
+                self.err(
+                    Diagnostic::new(
+                        format!("duplicate claim name `{}`", c.name.node),
+                        c.name.span,
+                    )
+                    .expected("each claim needs its own name")
+                    .hint("rename one of them"),
+                );
+            }
+            if let Some(claim) = self.claim(c, &study_entities) {
+                checked_claims.push(claim);
+            }
+        }
+
+        if !self.errors.is_empty() {
+            let mut errors = std::mem::take(&mut self.errors);
+            errors.sort_by_key(|d| d.span.start);
+            return Err(errors);
+        }
+        Ok(Study {
+            name,
+            meta,
+            specimens,
+            materials,
+            variants,
+            loads,
+            mesh,
+            solver,
+            sweeps,
+            outputs: output_names,
+            claims: checked_claims,
+        })
+    }
+
+    /// An unwritten singleton block with all defaults.
+    fn defaults(&mut self, keyword: &str) -> Entity {
+        let spec = schema::block(keyword).expect("singleton blocks are in the schema");
+        let mut params = BTreeMap::new();
+        fill_defaults(&mut params, spec.kinds[0].fields);
+        Entity {
+            name: keyword.to_string(),
+            kind: keyword.to_string(),
+            params,
+            span: Span::default(),
+        }
+    }
+
+    fn block(&mut self, b: &ast::Block, spec: &BlockSpec) -> Option<Entity> {
+        let kw = spec.keyword;
+        let name = match (&b.name, spec.named) {
+            (Some(n), true) => n.node.clone(),
+            (None, true) => {
+                self.err(
+                    Diagnostic::new(format!("`{kw}` needs a name"), b.keyword.span)
+                        .expected(format!("expected `{kw} NAME ...`"))
+                        .hint("names are used in case names and claims"),
+                );
+                return None;
+            }
+            (Some(n), false) => {
+                self.err(
+                    Diagnostic::new(format!("`{kw}` takes no name"), n.span)
+                        .expected(format!("expected `{kw} {{ ... }}`"))
+                        .hint(format!("there is one `{kw}` block per study")),
+                );
+                return None;
+            }
+            (None, false) => kw.to_string(),
+        };
+        let single_kind = spec.kinds.len() == 1 && spec.kinds[0].name == kw;
+        let kind: &KindSpec = match (&b.kind, single_kind) {
+            (None, true) => &spec.kinds[0],
+            (Some(k), true) => {
+                self.err(
+                    Diagnostic::new(format!("`{kw}` has no kinds"), k.span)
+                        .expected(format!(
+                            "expected `{kw} {}{{ ... }}`",
+                            if spec.named { "NAME " } else { "" }
+                        ))
+                        .hint("remove `= ...`"),
+                );
+                return None;
+            }
+            (None, false) => {
+                let names: Vec<&str> = spec.kinds.iter().map(|k| k.name).collect();
+                let at = b.name.as_ref().map_or(b.keyword.span, |n| n.span);
+                self.err(
+                    Diagnostic::new(format!("{kw} `{name}` needs a kind"), at)
+                        .expected(format!("expected `= {}`", names.join(" | ")))
+                        .hint(format!("for example `{kw} {name} = {}`", names[0])),
+                );
+                return None;
+            }
+            (Some(k), false) => match spec.kinds.iter().find(|s| s.name == k.node) {
+                Some(s) => s,
+                None => {
+                    let names: Vec<&str> = spec.kinds.iter().map(|k| k.name).collect();
+                    self.err(
+                        Diagnostic::new(format!("unknown {kw} kind `{}`", k.node), k.span)
+                            .expected(format!("expected one of: {}", names.join(", ")))
+                            .maybe_hint(did_you_mean(&k.node, names.iter().copied())),
+                    );
+                    return None;
+                }
+            },
+        };
+
+        let mut params = BTreeMap::new();
+        let mut seen: BTreeMap<&str, Span> = BTreeMap::new();
+        let mut ok = true;
+        for f in &b.fields {
+            let Some(fs) = kind.fields.iter().find(|s| s.name == f.key.node) else {
+                let names: Vec<&str> = kind.fields.iter().map(|s| s.name).collect();
+                self.err(
+                    Diagnostic::new(
+                        format!(
+                            "unknown field `{}` in {kw} kind `{}`",
+                            f.key.node, kind.name
+                        ),
+                        f.key.span,
+                    )
+                    .expected(if names.is_empty() {
+                        format!("`{}` takes no fields", kind.name)
+                    } else {
+                        format!("expected one of: {}", names.join(", "))
+                    })
+                    .maybe_hint(did_you_mean(&f.key.node, names.iter().copied())),
+                );
+                ok = false;
+                continue;
+            };
+            if seen.insert(fs.name, f.key.span).is_some() {
+                self.err(
+                    Diagnostic::new(format!("field `{}` is given twice", fs.name), f.key.span)
+                        .expected("each field once")
+                        .hint("remove one of them"),
+                );
+                ok = false;
+                continue;
+            }
+            match self.field_value(f, fs) {
+                Some((key, p)) => {
+                    params.insert(key, p);
+                }
+                None => ok = false,
+            }
+        }
+        let block_at = b.name.as_ref().map_or(b.keyword.span, |n| n.span);
+        for fs in kind.fields.iter().filter(|f| f.required) {
+            if !seen.contains_key(fs.name) {
+                self.err(
+                    Diagnostic::new(
+                        format!("missing field `{}` in {kw} `{name}`", fs.name),
+                        block_at,
+                    )
+                    .expected(format!(
+                        "`{}` is required: {}",
+                        fs.name,
+                        describe_type(fs.ty)
+                    ))
+                    .hint(format!("add `{} = ...` to the block", fs.name)),
+                );
+                ok = false;
+            }
+        }
+        fill_defaults(&mut params, kind.fields);
+        if ok {
+            self.block_rules(kw, &name, kind.name, &params, block_at);
+        }
+        Some(Entity {
+            name,
+            kind: kind.name.to_string(),
+            params,
+            span: block_at,
+        })
+    }
+
+    /// Rules that tie several fields of a block together.
+    fn block_rules(
+        &mut self,
+        kw: &str,
+        name: &str,
+        kind: &str,
+        p: &BTreeMap<String, Param>,
+        at: Span,
+    ) {
+        if kw == "material" && kind == "neo_hookean" {
+            let given: Vec<&str> = ["K", "nu", "incompressible"]
+                .into_iter()
+                .filter(|k| p.contains_key(*k) && !matches!(p.get(*k), Some(Param::Flag(false))))
+                .collect();
+            if given.len() != 1 {
+                self.err(
+                    Diagnostic::new(format!("material `{name}` needs exactly one of `K`, `nu`, `incompressible`"), at)
+                        .expected(if given.is_empty() {
+                            "none is given".to_string()
+                        } else {
+                            format!("given: {}", given.join(", "))
+                        })
+                        .hint("neo-Hookean needs a bulk response: a bulk modulus K, a Poisson ratio nu, or `incompressible`"),
+                );
+            }
+        }
+        if kw == "material"
+            && let Some(nu) = p.get("nu").and_then(Param::number)
+            && !(-1.0 < nu && nu < 0.5)
+        {
+            self.err(
+                Diagnostic::new(format!("Poisson ratio of `{name}` is {nu}"), at)
+                    .expected("expected -1 < nu < 0.5")
+                    .hint("for an incompressible neo-Hookean material write `incompressible`"),
+            );
+        }
+        if kw == "load" {
+            let has_force = p.contains_key("force") || p.contains_key("force_bw");
+            let has_mag = p.contains_key("magnitude") || p.contains_key("magnitude_bw");
+            let has_dir = p.contains_key("direction");
+            if has_force == (has_mag || has_dir) || (has_mag != has_dir) {
+                self.err(
+                    Diagnostic::new(format!("load `{name}` needs a force"), at)
+                        .expected(
+                            "expected `force = (x, y, z) N` or both `magnitude` and `direction`",
+                        )
+                        .hint(
+                            "for example `magnitude = 238 %BW, direction = (0.27, -0.09, -0.96)`",
+                        ),
+                );
+            }
+            if let Some(Param::Vector(d, _)) = p.get("direction")
+                && d.iter().map(|x| x * x).sum::<f64>() == 0.0
+            {
+                self.err(
+                    Diagnostic::new(format!("load `{name}` has a zero direction"), at)
+                        .expected("expected a non-zero direction vector")
+                        .hint("the direction is normalised, so any length will do"),
+                );
+            }
+        }
+    }
+
+    fn field_value(&mut self, f: &ast::Field, fs: &FieldSpec) -> Option<(String, Param)> {
+        let key = fs.name.to_string();
+        let Some(v) = &f.value else {
+            if fs.ty == FieldType::Flag {
+                return Some((key, Param::Flag(true)));
+            }
+            self.err(
+                Diagnostic::new(format!("field `{}` needs a value", fs.name), f.key.span)
+                    .expected(format!(
+                        "expected `{} = ...`: {}",
+                        fs.name,
+                        describe_type(fs.ty)
+                    ))
+                    .hint("only flags such as `incompressible` stand alone"),
+            );
+            return None;
+        };
+        let mismatch = |this: &mut Self| {
+            this.err(
+                Diagnostic::new(format!("wrong value for `{}`", fs.name), v.span)
+                    .expected(format!("expected {}", describe_type(fs.ty)))
+                    .hint(example(fs.ty)),
+            );
+            None
+        };
+        match (fs.ty, &v.node) {
+            (FieldType::Number(dim), Value::Quantity(q)) => {
+                let bw =
+                    dim == Dimension::FORCE && q.unit.as_ref().is_some_and(|u| u.node == "%BW");
+                let (value, _) = self.quantity(q, dim, Some(1.0))?;
+                if bw {
+                    return Some((format!("{key}_bw"), Param::Number(value, Dimension::NONE)));
+                }
+                if !(value > 0.0 || (value >= 0.0 && may_be_zero(fs.name)))
+                    && dim != Dimension::NONE
+                {
+                    self.err(
+                        Diagnostic::new(format!("`{}` must be positive", fs.name), v.span)
+                            .expected(format!("expected {} greater than zero", dim.name()))
+                            .hint("lengths, forces and moduli are magnitudes"),
+                    );
+                    return None;
+                }
+                Some((key, Param::Number(value, dim)))
+            }
+            (FieldType::Integer, Value::Quantity(q)) => {
+                let (value, _) = self.quantity(q, Dimension::NONE, None)?;
+                if value.fract() != 0.0
+                    || value < 0.0
+                    || value > 1e9
+                    || (value < 1.0 && fs.name != "seed")
+                {
+                    self.err(
+                        Diagnostic::new(format!("`{}` must be a whole number", fs.name), v.span)
+                            .expected(if fs.name == "seed" {
+                                "expected 0, 1, 2, ..."
+                            } else {
+                                "expected 1, 2, 3, ..."
+                            })
+                            .hint("counts and seeds have no fractional part"),
+                    );
+                    return None;
+                }
+                Some((key, Param::Number(value, Dimension::NONE)))
+            }
+            (FieldType::Vector(dim), Value::Vector(nums, unit)) => {
+                if nums.len() != 3 {
+                    self.err(
+                        Diagnostic::new(format!("`{}` needs 3 components", fs.name), v.span)
+                            .expected(format!("expected (x, y, z); found {} components", nums.len()))
+                            .hint("vectors are written `(x, y, z)` with one unit after the parenthesis"),
+                    );
+                    return None;
+                }
+                let bw = unit.as_ref().is_some_and(|u| u.node == "%BW");
+                let mut out = [0.0; 3];
+                for (i, n) in nums.iter().enumerate() {
+                    let q = QuantityLit {
+                        number: n.clone(),
+                        unit: unit.clone(),
+                    };
+                    out[i] = self.quantity(&q, dim, Some(1.0))?.0;
+                }
+                if bw {
+                    return Some((format!("{key}_bw"), Param::Vector(out, Dimension::NONE)));
+                }
+                Some((key, Param::Vector(out, dim)))
+            }
+            (FieldType::Text, Value::Str(s)) => Some((key, Param::Text(s.clone()))),
+            (FieldType::MaterialRef, Value::Ident(s)) => Some((key, Param::Name(s.clone()))),
+            (FieldType::Choice(options), Value::Ident(s)) => {
+                if options.contains(&s.as_str()) {
+                    Some((key, Param::Name(s.clone())))
+                } else {
+                    self.err(
+                        Diagnostic::new(format!("unknown {} `{s}`", fs.name), v.span)
+                            .expected(format!("expected one of: {}", options.join(", ")))
+                            .maybe_hint(did_you_mean(s, options.iter().copied())),
+                    );
+                    None
+                }
+            }
+            (FieldType::Flag, Value::Bool(b)) => Some((key, Param::Flag(*b))),
+            _ => mismatch(self),
+        }
+    }
+
+    /// Convert a written quantity, checking its dimension.
+    fn quantity(
+        &mut self,
+        q: &QuantityLit,
+        want: Dimension,
+        body_weight: Option<f64>,
+    ) -> Option<(f64, Dimension)> {
+        let unit = q.unit.as_ref().map(|u| u.node.as_str());
+        let span = q.unit.as_ref().map_or(q.number.span, |u| u.span);
+        match units::to_si(&q.number.text, unit, body_weight) {
+            Ok((v, dim)) => {
+                if dim != want {
+                    let d = if unit.is_none() {
+                        Diagnostic::new(
+                            format!("missing unit: expected {}", want.name()),
+                            q.number.span,
+                        )
+                        .expected(format!("expected a unit: {}", want.example_units()))
+                        .hint(format!(
+                            "write for example `{} {}`",
+                            q.number.text,
+                            want.example_units().split(',').next().unwrap_or("")
+                        ))
+                    } else {
+                        Diagnostic::new(
+                            format!(
+                                "wrong unit: `{}` is {}, expected {}",
+                                unit.unwrap_or(""),
+                                dim.name(),
+                                want.name()
+                            ),
+                            span,
+                        )
+                        .expected(format!("expected one of: {}", want.example_units()))
+                        .hint(if want == Dimension::NONE {
+                            "this is a pure number: write it without a unit".to_string()
+                        } else {
+                            format!("{} is measured in {}", want.name(), want.example_units())
+                        })
+                    };
+                    self.err(d);
+                    return None;
+                }
+                Some((v, dim))
+            }
+            Err(UnitError::UnknownUnit(u)) => {
+                self.err(
+                    Diagnostic::new(format!("unknown unit `{u}`"), span)
+                        .expected(format!(
+                            "expected {}: {}",
+                            want.name(),
+                            want.example_units()
+                        ))
+                        .maybe_hint(did_you_mean(&u, units::unit_names())),
+                );
+                None
+            }
+            Err(e) => {
+                self.err(
+                    Diagnostic::new(e.to_string(), q.number.span)
+                        .expected("expected a finite number")
+                        .hint("numbers are written like 13.6, -2, 1e-3"),
+                );
+                None
+            }
+        }
+    }
+
+    fn sweep(&mut self, s: &ast::SweepItem, c: &Collections<'_>) -> Option<Sweep> {
+        let segs: Vec<&str> = s.path.iter().map(|p| p.node.as_str()).collect();
+        let bad_path = |this: &mut Self, msg: String, span: Span, hint: Option<String>| {
+            this.err(
+                Diagnostic::new(msg, span)
+                    .expected("expected `material.NAME.FIELD`, `load.NAME.FIELD`, `mesh.FIELD` ...")
+                    .maybe_hint(hint),
+            );
+            None
+        };
+        let collections = ["specimen", "material", "variant", "load", "mesh", "solver"];
+        let Some(coll) = collections.iter().find(|k| **k == segs[0]) else {
+            return bad_path(
+                self,
+                format!("cannot sweep `{}`", segs[0]),
+                s.path[0].span,
+                did_you_mean(segs[0], collections),
+            );
+        };
+        let singleton = matches!(*coll, "mesh" | "solver");
+        let (entity, field_seg) = match (singleton, segs.len()) {
+            (true, 2) => (if *coll == "mesh" { c.mesh } else { c.solver }, &s.path[1]),
+            (false, 3) => {
+                let list = c.list(coll);
+                match list.iter().find(|e| e.name == segs[1]) {
+                    Some(e) => (e, &s.path[2]),
+                    None => {
+                        return bad_path(
+                            self,
+                            format!("unknown {coll} `{}`", segs[1]),
+                            s.path[1].span,
+                            did_you_mean(segs[1], list.iter().map(|e| e.name.as_str())),
+                        );
+                    }
+                }
+            }
+            _ => {
+                return bad_path(
+                    self,
+                    format!("`{}` is not a parameter path", segs.join(".")),
+                    s.path_span,
+                    Some(if singleton {
+                        format!("write `{coll}.FIELD`")
+                    } else {
+                        format!("write `{coll}.NAME.FIELD`")
+                    }),
+                );
+            }
+        };
+        let spec = schema::block(coll).expect("collection in schema");
+        let kind = spec
+            .kinds
+            .iter()
+            .find(|k| k.name == entity.kind)
+            .expect("entity kind in schema");
+        let numeric: Vec<&FieldSpec> = kind
+            .fields
+            .iter()
+            .filter(|f| matches!(f.ty, FieldType::Number(_) | FieldType::Integer))
+            .collect();
+        let Some(fs) = numeric.iter().find(|f| f.name == field_seg.node) else {
+            return bad_path(
+                self,
+                format!(
+                    "`{}` is not a numeric field of {coll} `{}`",
+                    field_seg.node, entity.name
+                ),
+                field_seg.span,
+                did_you_mean(&field_seg.node, numeric.iter().map(|f| f.name)),
+            );
+        };
+        let dim = match fs.ty {
+            FieldType::Number(d) => d,
+            _ => Dimension::NONE,
+        };
+        let integer = fs.ty == FieldType::Integer;
+        let values = self.sweep_values(&s.values, dim, integer)?;
+        Some(Sweep {
+            target: ParamPath {
+                collection: coll.to_string(),
+                entity: entity.name.clone(),
+                field: fs.name.to_string(),
+            },
+            values,
+            dim,
+            span: s.span,
+        })
+    }
+
+    fn sweep_values(
+        &mut self,
+        v: &Spanned<Value>,
+        dim: Dimension,
+        integer: bool,
+    ) -> Option<Vec<(f64, String)>> {
+        let label = |q: &QuantityLit| {
+            format!(
+                "{}{}",
+                q.number.text,
+                q.unit.as_ref().map_or("", |u| u.node.as_str())
+            )
+        };
+        let mut out = Vec::new();
+        match &v.node {
+            Value::List(items) => {
+                if items.is_empty() {
+                    self.err(
+                        Diagnostic::new("empty sweep", v.span)
+                            .expected("expected at least one value")
+                            .hint("a sweep of no values makes no cases"),
+                    );
+                    return None;
+                }
+                for it in items {
+                    let Value::Quantity(q) = &it.node else {
+                        self.err(
+                            Diagnostic::new("sweep values must be numbers", it.span)
+                                .expected(format!("expected {}", dim.name()))
+                                .hint("write for example `[10 MPa, 13.6 MPa]`"),
+                        );
+                        return None;
+                    };
+                    let (x, _) = self.quantity(q, dim, None)?;
+                    out.push((x, label(q)));
+                }
+            }
+            Value::Range(r) => {
+                let (a, _) = self.quantity(&r.start, dim, None)?;
+                let (b, _) = self.quantity(&r.end, dim, None)?;
+                let n = match &r.division {
+                    Some(ast::RangeDivision::Step(q)) => {
+                        let (step, _) = self.quantity(q, dim, None)?;
+                        let steps = (b - a) / step;
+                        if !(step != 0.0 && steps.is_finite() && steps >= 0.0 && steps <= 10_000.0)
+                        {
+                            self.err(
+                                Diagnostic::new("bad range", v.span)
+                                    .expected(format!("the step must lead from {} to {}", label(&r.start), label(&r.end)))
+                                    .hint("use a step with the sign of (end - start), and at most 10000 steps"),
+                            );
+                            return None;
+                        }
+                        // A step that does not land on the end stops before it.
+                        (steps + 1e-9).floor() as usize + 1
+                    }
+                    Some(ast::RangeDivision::Count(q)) => {
+                        let (n, _) = self.quantity(q, Dimension::NONE, None)?;
+                        if n.fract() != 0.0 || !(2.0..=10_000.0).contains(&n) {
+                            self.err(
+                                Diagnostic::new("bad range", v.span)
+                                    .expected("`count` must be a whole number from 2 to 10000")
+                                    .hint("count includes both ends"),
+                            );
+                            return None;
+                        }
+                        n as usize
+                    }
+                    None => {
+                        self.err(
+                            Diagnostic::new("bad range", v.span)
+                                .expected("expected `step S` or `count N` after the range")
+                                .hint("for example `10 MPa .. 20 MPa step 5 MPa`"),
+                        );
+                        return None;
+                    }
+                };
+                let unit = r.start.unit.as_ref().map_or("", |u| u.node.as_str());
+                let (shown_unit, factor) = display_factor(unit, dim);
+                for i in 0..n {
+                    let t = if n == 1 {
+                        0.0
+                    } else {
+                        i as f64 / (n - 1) as f64
+                    };
+                    let x = match &r.division {
+                        Some(ast::RangeDivision::Step(q)) => {
+                            a + i as f64 * self.quantity(q, dim, None).map_or(0.0, |s| s.0)
+                        }
+                        _ => a + t * (b - a),
+                    };
+                    out.push((
+                        x,
+                        format!("{}{shown_unit}", units::format_number(x / factor)),
+                    ));
+                }
+            }
+            _ => {
+                self.err(
+                    Diagnostic::new("a sweep takes a list or a range", v.span)
+                        .expected("expected `[a, b, c]` or `a .. b step s`")
+                        .hint("for example `sweep material.cartilage.G = [10 MPa, 13.6 MPa]`"),
+                );
+                return None;
+            }
+        }
+        if integer && out.iter().any(|(x, _)| x.fract() != 0.0 || *x < 0.0) {
+            self.err(
+                Diagnostic::new("this parameter takes whole numbers", v.span)
+                    .expected("expected whole numbers")
+                    .hint("counts and seeds have no fractional part"),
+            );
+            return None;
+        }
+        let mut seen = BTreeSet::new();
+        for (x, l) in &out {
+            if !seen.insert(x.to_bits()) {
+                self.err(
+                    Diagnostic::new(format!("sweep value {l} appears twice"), v.span)
+                        .expected("each value once")
+                        .hint("repeated values would make duplicate cases"),
+                );
+                return None;
+            }
+        }
+        Some(out)
+    }
+
+    fn claim(&mut self, c: &ast::ClaimItem, cols: &Collections<'_>) -> Option<Claim> {
+        let mut ok = true;
+        let mut text = None;
+        let mut source = None;
+        for f in &c.fields {
+            match (f.key.node.as_str(), f.value.as_ref().map(|v| &v.node)) {
+                ("text", Some(Value::Str(s))) => text = Some(s.clone()),
+                ("source", Some(Value::Str(s))) => source = Some(s.clone()),
+                (k @ ("text" | "source"), _) => {
+                    self.err(
+                        Diagnostic::new(format!("`{k}` takes a string"), f.key.span)
+                            .expected("expected `\"...\"`")
+                            .hint("for example `source = \"Fig. 4\"`"),
+                    );
+                    ok = false;
+                }
+                (k, _) => {
+                    self.err(
+                        Diagnostic::new(format!("unknown claim field `{k}`"), f.key.span)
+                            .expected("expected `text`, `source`, `for` or `check`")
+                            .maybe_hint(did_you_mean(k, ["text", "source", "for", "check"])),
+                    );
+                    ok = false;
+                }
+            }
+        }
+        // Variables: name → (collection, names).
+        let mut vars: Vec<(String, &str, Vec<String>)> = Vec::new();
+        for f in &c.fors {
+            if vars.iter().any(|v| v.0 == f.var.node) {
+                self.err(
+                    Diagnostic::new(
+                        format!("variable `{}` is bound twice", f.var.node),
+                        f.var.span,
+                    )
+                    .expected("one `for` per variable")
+                    .hint("use another letter"),
+                );
+                ok = false;
+                continue;
+            }
+            if cols.axis_of(&f.var.node).is_some() {
+                self.err(
+                    Diagnostic::new(
+                        format!("variable `{}` hides a case name", f.var.node),
+                        f.var.span,
+                    )
+                    .expected("a variable name that is not a specimen, variant or load")
+                    .hint("use a short capital letter, e.g. `L` or `V`"),
+                );
+                ok = false;
+                continue;
+            }
+            match &f.domain {
+                ast::ForDomain::All(d) => {
+                    let coll = match d.node.as_str() {
+                        "loads" => "load",
+                        "variants" => "variant",
+                        "specimens" => "specimen",
+                        other => {
+                            self.err(
+                                Diagnostic::new(format!("cannot range over `{other}`"), d.span)
+                                    .expected("expected `loads`, `variants`, `specimens` or a list `[a, b]`")
+                                    .maybe_hint(did_you_mean(other, ["loads", "variants", "specimens"])),
+                            );
+                            ok = false;
+                            continue;
+                        }
+                    };
+                    let names = cols.list(coll).iter().map(|e| e.name.clone()).collect();
+                    vars.push((f.var.node.clone(), coll, names));
+                }
+                ast::ForDomain::Names(list) => {
+                    let mut coll: Option<&str> = None;
+                    let mut names = Vec::new();
+                    for n in list {
+                        match cols.axis_of(&n.node) {
+                            Some(a) if coll.is_none_or(|c| c == a) => {
+                                coll = Some(a);
+                                names.push(n.node.clone());
+                            }
+                            Some(a) => {
+                                self.err(
+                                    Diagnostic::new(
+                                        format!(
+                                            "`{}` is a {a}, the others are {}s",
+                                            n.node,
+                                            coll.unwrap_or("")
+                                        ),
+                                        n.span,
+                                    )
+                                    .expected("all names of one `for` from one collection")
+                                    .hint("use two `for` lines"),
+                                );
+                                ok = false;
+                            }
+                            None => {
+                                self.err(
+                                    Diagnostic::new(format!("unknown name `{}`", n.node), n.span)
+                                        .expected("expected a specimen, variant or load name")
+                                        .maybe_hint(did_you_mean(&n.node, cols.all_names())),
+                                );
+                                ok = false;
+                            }
+                        }
+                    }
+                    if let Some(coll) = coll {
+                        vars.push((f.var.node.clone(), coll, names));
+                    }
+                }
+            }
+        }
+        let mut checks = Vec::new();
+        for ch in &c.checks {
+            let lhs = self.expr(&ch.lhs, &vars, cols);
+            let comparison = match &ch.comparison {
+                ast::ComparisonLit::In(lo, hi) => {
+                    let lo = self.expr(lo, &vars, cols);
+                    let hi = self.expr(hi, &vars, cols);
+                    match (&lhs, lo, hi) {
+                        (Some((_, d)), Some((lo, dl)), Some((hi, dh))) => {
+                            if dl != *d || dh != *d {
+                                self.dim_mismatch(ch.span, *d, if dl != *d { dl } else { dh });
+                                None
+                            } else {
+                                Some(Comparison::In(lo, hi))
+                            }
+                        }
+                        _ => None,
+                    }
+                }
+                ast::ComparisonLit::Within(tol, target) => {
+                    let target = self.expr(target, &vars, cols);
+                    let unit = tol.unit.as_ref().map(|u| u.node.as_str());
+                    match (&lhs, target) {
+                        (Some((_, d)), Some((t, dt))) => {
+                            if dt != *d {
+                                self.dim_mismatch(ch.span, *d, dt);
+                                None
+                            } else if unit == Some("%") {
+                                self.quantity(tol, Dimension::NONE, None)
+                                    .map(|(f, _)| Comparison::WithinRelative(f, t))
+                            } else {
+                                self.quantity(tol, *d, None)
+                                    .map(|(f, _)| Comparison::WithinAbsolute(f, t))
+                            }
+                        }
+                        _ => None,
+                    }
+                }
+                ast::ComparisonLit::Relation(rel, rhs) => {
+                    let rhs = self.expr(rhs, &vars, cols);
+                    let r = match rel.node.as_str() {
+                        "<" => Relation::Lt,
+                        "<=" => Relation::Le,
+                        ">" => Relation::Gt,
+                        _ => Relation::Ge,
+                    };
+                    match (&lhs, rhs) {
+                        (Some((_, d)), Some((e, de))) => {
+                            if de != *d {
+                                self.dim_mismatch(ch.span, *d, de);
+                                None
+                            } else {
+                                Some(Comparison::Relation(r, e))
+                            }
+                        }
+                        _ => None,
+                    }
+                }
+            };
+            match (lhs, comparison) {
+                (Some((lhs, _)), Some(comparison)) => checks.push(Check {
+                    text: ch.text.split_whitespace().collect::<Vec<_>>().join(" "),
+                    lhs,
+                    comparison,
+                }),
+                _ => ok = false,
+            }
+        }
+        if c.checks.is_empty() {
+            self.err(
+                Diagnostic::new(format!("claim `{}` has no check", c.name.node), c.name.span)
+                    .expected("expected at least one `check ...` line")
+                    .hint("for example `check peak_pressure[rigid/walking] > peak_pressure[ssm/walking]`"),
+            );
+            ok = false;
+        }
+        ok.then(|| Claim {
+            name: c.name.node.clone(),
+            text,
+            source,
+            vars: vars.into_iter().map(|(v, _, n)| (v, n)).collect(),
+            checks,
+        })
+    }
+
+    fn dim_mismatch(&mut self, span: Span, want: Dimension, got: Dimension) {
+        self.err(
+            Diagnostic::new(
+                format!(
+                    "dimension mismatch: {} compared with {}",
+                    want.name(),
+                    got.name()
+                ),
+                span,
+            )
+            .expected("both sides of a comparison need the same dimension")
+            .hint("a ratio of two metrics is a pure number; a band for it needs no unit"),
+        );
+    }
+
+    fn expr(
+        &mut self,
+        e: &ast::Expr,
+        vars: &[(String, &str, Vec<String>)],
+        cols: &Collections<'_>,
+    ) -> Option<(ClaimExpr, Dimension)> {
+        match e {
+            ast::Expr::Quantity(q) => {
+                let unit = q.unit.as_ref().map(|u| u.node.as_str());
+                let dim = unit.map_or(Some(Dimension::NONE), units::unit_dimension);
+                match dim {
+                    Some(d) => self
+                        .quantity(q, d, None)
+                        .map(|(v, d)| (ClaimExpr::Const(v), d)),
+                    None => {
+                        // Let `quantity` report the unknown unit.
+                        self.quantity(q, Dimension::NONE, None);
+                        None
+                    }
+                }
+            }
+            ast::Expr::Metric {
+                name,
+                pattern,
+                span,
+            } => {
+                let Some(spec) = measure::metric(&name.node) else {
+                    self.err(
+                        Diagnostic::new(format!("unknown metric `{}`", name.node), name.span)
+                            .expected("expected a metric name")
+                            .maybe_hint(did_you_mean(
+                                &name.node,
+                                measure::METRICS.iter().map(|m| m.name),
+                            )),
+                    );
+                    return None;
+                };
+                let mut covered: BTreeSet<&str> = BTreeSet::new();
+                let mut segs = Vec::new();
+                for seg in pattern {
+                    if let Some((_, coll, _)) = vars.iter().find(|v| v.0 == seg.node) {
+                        if !covered.insert(coll) {
+                            self.pattern_twice(seg, coll);
+                            return None;
+                        }
+                        segs.push(PatternSegment::Var(seg.node.clone()));
+                    } else if let Some(coll) = cols.axis_of(&seg.node) {
+                        if !covered.insert(coll) {
+                            self.pattern_twice(seg, coll);
+                            return None;
+                        }
+                        segs.push(PatternSegment::Name(seg.node.clone()));
+                    } else {
+                        let candidates = cols.all_names().chain(vars.iter().map(|v| v.0.as_str()));
+                        self.err(
+                            Diagnostic::new(
+                                format!("unknown name `{}` in case pattern", seg.node),
+                                seg.span,
+                            )
+                            .expected(
+                                "expected a specimen, variant or load name, or a claim variable",
+                            )
+                            .maybe_hint(did_you_mean(&seg.node, candidates)),
+                        );
+                        return None;
+                    }
+                }
+                for coll in CASE_AXES {
+                    let needed = coll != "specimen" || cols.specimens.len() > 1;
+                    if needed && !covered.contains(coll) {
+                        self.err(
+                            Diagnostic::new(
+                                format!("case pattern does not say which {coll}"),
+                                *span,
+                            )
+                            .expected(format!("expected a {coll} name or a variable over {coll}s"))
+                            .hint("a pattern names one case, e.g. `ssm/walking`"),
+                        );
+                        return None;
+                    }
+                }
+                Some((
+                    ClaimExpr::Metric {
+                        metric: spec.name.to_string(),
+                        pattern: segs,
+                    },
+                    spec.dim,
+                ))
+            }
+            ast::Expr::Neg(inner, _) => self
+                .expr(inner, vars, cols)
+                .map(|(e, d)| (ClaimExpr::Neg(Box::new(e)), d)),
+            ast::Expr::Binary(a, op, b, span) => {
+                let a = self.expr(a, vars, cols);
+                let b = self.expr(b, vars, cols);
+                let ((a, da), (b, db)) = (a?, b?);
+                let (op, dim) = match op {
+                    ast::BinOp::Add | ast::BinOp::Sub => {
+                        if da != db {
+                            self.err(
+                                Diagnostic::new(
+                                    format!("cannot add {} and {}", da.name(), db.name()),
+                                    *span,
+                                )
+                                .expected("terms of a sum need the same dimension")
+                                .hint("check the units of both sides"),
+                            );
+                            return None;
+                        }
+                        (
+                            if *op == ast::BinOp::Add {
+                                Op::Add
+                            } else {
+                                Op::Sub
+                            },
+                            da,
+                        )
+                    }
+                    ast::BinOp::Mul => (Op::Mul, da.mul(db)),
+                    ast::BinOp::Div => (Op::Div, da.div(db)),
+                };
+                Some((ClaimExpr::Binary(Box::new(a), op, Box::new(b)), dim))
+            }
+        }
+    }
+
+    fn pattern_twice(&mut self, seg: &Spanned<String>, coll: &str) {
+        self.err(
+            Diagnostic::new(format!("case pattern names two {coll}s"), seg.span)
+                .expected(format!("one {coll} per pattern"))
+                .hint("a pattern names one case, e.g. `ssm/walking`"),
+        );
+    }
+}
+
+fn study_block_present(name: &str) -> bool {
+    !name.is_empty()
+}
+
+fn may_be_zero(field: &str) -> bool {
+    field.contains("irregularity") || field.contains("incongruity")
+}
+
+fn fill_defaults(params: &mut BTreeMap<String, Param>, fields: &[FieldSpec]) {
+    for f in fields {
+        if params.contains_key(f.name) || params.contains_key(&format!("{}_bw", f.name)) {
+            continue;
+        }
+        match (f.default, f.ty) {
+            (schema::Default::Number(v), FieldType::Number(d)) => {
+                params.insert(f.name.to_string(), Param::Number(v, d));
+            }
+            (schema::Default::Number(v), FieldType::Integer) => {
+                params.insert(f.name.to_string(), Param::Number(v, Dimension::NONE));
+            }
+            (schema::Default::Name(n), _) => {
+                params.insert(f.name.to_string(), Param::Name(n.to_string()));
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Directions are stored as unit vectors so `(0, 0, -1)` and `(0, 0, -2)` key alike.
+fn normalise_direction(load: &mut Entity) {
+    if let Some(Param::Vector(d, dim)) = load.params.get_mut("direction") {
+        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        if n > 0.0 {
+            for x in d.iter_mut() {
+                *x /= n;
+            }
+        }
+        *dim = Dimension::NONE;
+    }
+}
+
+fn display_factor(unit: &str, dim: Dimension) -> (String, f64) {
+    match units::to_si("1", Some(unit), Some(1.0)) {
+        Ok((f, d)) if d == dim && !unit.is_empty() => (unit.to_string(), f),
+        _ => (String::new(), 1.0),
+    }
+}
+
+fn describe_type(t: FieldType) -> String {
+    match t {
+        FieldType::Number(d) => format!("{} ({})", d.name(), d.example_units()),
+        FieldType::Integer => "a whole number".into(),
+        FieldType::Vector(d) if d == Dimension::NONE => "a vector (x, y, z)".into(),
+        FieldType::Vector(d) => format!("a vector of {} ({})", d.name(), d.example_units()),
+        FieldType::Text => "a string in quotes".into(),
+        FieldType::MaterialRef => "the name of a material".into(),
+        FieldType::Choice(o) => format!("one of: {}", o.join(", ")),
+        FieldType::Flag => "a flag (true or false)".into(),
+    }
+}
+
+fn example(t: FieldType) -> String {
+    match t {
+        FieldType::Number(d) => format!(
+            "write a number and a unit, e.g. `1.5 {}`",
+            d.example_units().split(',').next().unwrap_or("")
+        ),
+        FieldType::Integer => "write a whole number, e.g. `4`".into(),
+        FieldType::Vector(_) => "write `(x, y, z)` followed by a unit".into(),
+        FieldType::Text => "write `\"text\"`".into(),
+        FieldType::MaterialRef => "write the material's name without quotes".into(),
+        FieldType::Choice(o) => format!("write one of: {}", o.join(", ")),
+        FieldType::Flag => "write the flag alone, or `= true`".into(),
+    }
+}
+
+/// The named collections of a study, for resolving names.
+struct Collections<'a> {
+    specimens: &'a [Entity],
+    materials: &'a [Entity],
+    variants: &'a [Entity],
+    loads: &'a [Entity],
+    mesh: &'a Entity,
+    solver: &'a Entity,
+}
+
+impl Collections<'_> {
+    fn list(&self, coll: &str) -> &[Entity] {
+        match coll {
+            "specimen" => self.specimens,
+            "material" => self.materials,
+            "variant" => self.variants,
+            "load" => self.loads,
+            "mesh" => std::slice::from_ref(self.mesh),
+            _ => std::slice::from_ref(self.solver),
+        }
+    }
+
+    /// Which case axis a name belongs to.
+    fn axis_of(&self, name: &str) -> Option<&'static str> {
+        CASE_AXES
+            .into_iter()
+            .find(|c| self.list(c).iter().any(|e| e.name == name))
+    }
+
+    fn all_names(&self) -> impl Iterator<Item = &str> {
+        self.specimens
+            .iter()
+            .chain(self.variants)
+            .chain(self.loads)
+            .map(|e| e.name.as_str())
+    }
+}

@@ -1,0 +1,240 @@
+//! The checked study: every name resolved, every number in SI, every optional
+//! field filled with its default, spans kept for later messages.
+
+use super::units::Dimension;
+use crate::language::diagnostic::Span;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// A checked field value.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Param {
+    /// A scalar in SI with its dimension.
+    Number(f64, Dimension),
+    /// A 3-vector in SI with its dimension.
+    Vector([f64; 3], Dimension),
+    /// Free text.
+    Text(String),
+    /// A name: a material, a choice.
+    Name(String),
+    /// A bare flag or a boolean.
+    Flag(bool),
+}
+
+impl Param {
+    /// The number, if this is one.
+    pub fn number(&self) -> Option<f64> {
+        match self {
+            Param::Number(v, _) => Some(*v),
+            _ => None,
+        }
+    }
+}
+
+/// One named thing of the study (a material, a variant, a load ...), as a
+/// kind plus its parameters. Stages build their typed inputs from it, so a
+/// sweep can override any numeric parameter by path.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Entity {
+    /// The entity's name (the block keyword for unnamed blocks like `mesh`).
+    pub name: String,
+    /// The kind after `=` (e.g. `neo_hookean`), or the keyword.
+    pub kind: String,
+    /// All parameters, defaults included, sorted by name.
+    pub params: BTreeMap<String, Param>,
+    /// Where the block was written.
+    #[serde(skip)]
+    pub span: Span,
+}
+
+impl Entity {
+    /// A numeric parameter; the checker guarantees required ones exist.
+    pub fn number(&self, key: &str) -> Option<f64> {
+        self.params.get(key).and_then(Param::number)
+    }
+
+    /// A vector parameter.
+    pub fn vector(&self, key: &str) -> Option<[f64; 3]> {
+        match self.params.get(key) {
+            Some(Param::Vector(v, _)) => Some(*v),
+            _ => None,
+        }
+    }
+
+    /// A name or text parameter.
+    pub fn text(&self, key: &str) -> Option<&str> {
+        match self.params.get(key) {
+            Some(Param::Name(s)) | Some(Param::Text(s)) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// A flag parameter (absent means false).
+    pub fn flag(&self, key: &str) -> bool {
+        matches!(self.params.get(key), Some(Param::Flag(true)))
+    }
+}
+
+/// Descriptive metadata of the study.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Meta {
+    /// Title of the study or the paper it reruns.
+    pub title: Option<String>,
+    /// Citation or DOI.
+    pub reference: Option<String>,
+    /// Free notes.
+    pub notes: Option<String>,
+}
+
+/// A checked study.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Study {
+    /// The study's name (used for the run folder).
+    pub name: String,
+    /// Title, reference, notes.
+    pub meta: Meta,
+    /// Specimens, in source order.
+    pub specimens: Vec<Entity>,
+    /// Materials, in source order.
+    pub materials: Vec<Entity>,
+    /// Geometry variants, in source order.
+    pub variants: Vec<Entity>,
+    /// Load cases, in source order.
+    pub loads: Vec<Entity>,
+    /// Mesh settings.
+    pub mesh: Entity,
+    /// Solver settings.
+    pub solver: Entity,
+    /// Parameter sweeps, in source order (cases multiply).
+    pub sweeps: Vec<Sweep>,
+    /// Requested outputs.
+    pub outputs: Vec<String>,
+    /// Published claims.
+    pub claims: Vec<Claim>,
+}
+
+/// A sweep of one numeric parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    /// Where the parameter lives.
+    pub target: ParamPath,
+    /// The values (SI) with the labels used in case names (`13.6MPa`).
+    pub values: Vec<(f64, String)>,
+    /// The swept parameter's dimension.
+    pub dim: Dimension,
+    /// Where the sweep was written.
+    pub span: Span,
+}
+
+/// The address of a parameter: `material.cartilage.G` or `mesh.element_size`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct ParamPath {
+    /// The block keyword: `material`, `specimen`, `variant`, `load`, `mesh`, `solver`.
+    pub collection: String,
+    /// The entity's name (the keyword again for `mesh` and `solver`).
+    pub entity: String,
+    /// The field.
+    pub field: String,
+}
+
+impl std::fmt::Display for ParamPath {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.collection == self.entity {
+            write!(f, "{}.{}", self.collection, self.field)
+        } else {
+            write!(f, "{}.{}.{}", self.collection, self.entity, self.field)
+        }
+    }
+}
+
+/// A published result as an executable check.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Claim {
+    /// The claim's name.
+    pub name: String,
+    /// What the paper says, in words.
+    pub text: Option<String>,
+    /// Where the paper says it.
+    pub source: Option<String>,
+    /// Variables and the names they range over, outermost first.
+    pub vars: Vec<(String, Vec<String>)>,
+    /// Conditions that must hold for every binding.
+    pub checks: Vec<Check>,
+}
+
+/// One condition of a claim.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Check {
+    /// The check as written, for reports.
+    pub text: String,
+    /// The checked quantity.
+    pub lhs: ClaimExpr,
+    /// How it is compared.
+    pub comparison: Comparison,
+}
+
+/// How a check compares.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Comparison {
+    /// Inside a closed band.
+    In(ClaimExpr, ClaimExpr),
+    /// Within a relative tolerance (fraction) of a target.
+    WithinRelative(f64, ClaimExpr),
+    /// Within an absolute tolerance (SI) of a target.
+    WithinAbsolute(f64, ClaimExpr),
+    /// `<`, `<=`, `>`, `>=`.
+    Relation(Relation, ClaimExpr),
+}
+
+/// An order relation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Relation {
+    /// `<`
+    Lt,
+    /// `<=`
+    Le,
+    /// `>`
+    Gt,
+    /// `>=`
+    Ge,
+}
+
+/// A typed claim expression.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ClaimExpr {
+    /// A constant in SI.
+    Const(f64),
+    /// A metric of the case picked by the pattern.
+    Metric {
+        /// Metric name.
+        metric: String,
+        /// Pattern segments: literal entity names or claim variables.
+        pattern: Vec<PatternSegment>,
+    },
+    /// Negation.
+    Neg(Box<ClaimExpr>),
+    /// Arithmetic.
+    Binary(Box<ClaimExpr>, Op, Box<ClaimExpr>),
+}
+
+/// Arithmetic in claims.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Op {
+    /// `+`
+    Add,
+    /// `-`
+    Sub,
+    /// `*`
+    Mul,
+    /// `/`
+    Div,
+}
+
+/// One segment of a case pattern.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PatternSegment {
+    /// A fixed name of a specimen, variant or load.
+    Name(String),
+    /// A claim variable, bound by `for`.
+    Var(String),
+}

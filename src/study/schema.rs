@@ -1,0 +1,302 @@
+//! What each block may contain: its kinds, fields, their types, units and
+//! defaults. The checker reads these tables; adding a specimen kind or a
+//! material law is adding a row here and a constructor in its stage.
+
+use super::units::Dimension;
+
+/// The type of a field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FieldType {
+    /// A number of the given dimension.
+    Number(Dimension),
+    /// A whole number (counts, seeds).
+    Integer,
+    /// A 3-vector of the given dimension.
+    Vector(Dimension),
+    /// Free text in quotes.
+    Text,
+    /// The name of a material defined in the study.
+    MaterialRef,
+    /// One of a fixed set of names.
+    Choice(&'static [&'static str]),
+    /// A bare flag (or `true`/`false`).
+    Flag,
+}
+
+/// A default value for a field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Default {
+    /// No default: the field is absent unless written (the stage decides).
+    None,
+    /// A number in SI.
+    Number(f64),
+    /// A name.
+    Name(&'static str),
+}
+
+/// One field of a block.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FieldSpec {
+    /// The field name.
+    pub name: &'static str,
+    /// Its type.
+    pub ty: FieldType,
+    /// Must it be written?
+    pub required: bool,
+    /// Its default when not written.
+    pub default: Default,
+}
+
+const fn req(name: &'static str, ty: FieldType) -> FieldSpec {
+    FieldSpec {
+        name,
+        ty,
+        required: true,
+        default: Default::None,
+    }
+}
+
+const fn opt(name: &'static str, ty: FieldType) -> FieldSpec {
+    FieldSpec {
+        name,
+        ty,
+        required: false,
+        default: Default::None,
+    }
+}
+
+const fn def(name: &'static str, ty: FieldType, value: f64) -> FieldSpec {
+    FieldSpec {
+        name,
+        ty,
+        required: false,
+        default: Default::Number(value),
+    }
+}
+
+const fn choice(
+    name: &'static str,
+    options: &'static [&'static str],
+    default: &'static str,
+) -> FieldSpec {
+    FieldSpec {
+        name,
+        ty: FieldType::Choice(options),
+        required: false,
+        default: Default::Name(default),
+    }
+}
+
+use Dimension as D;
+use FieldType::*;
+
+/// One kind of a block (`neo_hookean` for `material`).
+#[derive(Debug, Clone, Copy)]
+pub struct KindSpec {
+    /// The kind's name.
+    pub name: &'static str,
+    /// What it is, for hints.
+    pub doc: &'static str,
+    /// Its fields.
+    pub fields: &'static [FieldSpec],
+}
+
+/// One block keyword.
+#[derive(Debug, Clone, Copy)]
+pub struct BlockSpec {
+    /// The keyword.
+    pub keyword: &'static str,
+    /// Does the block have a name (`material cartilage`)?
+    pub named: bool,
+    /// May it appear more than once?
+    pub repeated: bool,
+    /// Its kinds; a block with a single kind named like the keyword takes no `= kind`.
+    pub kinds: &'static [KindSpec],
+}
+
+const HIP_FIELDS: &[FieldSpec] = &[
+    def("seed", Integer, 1.0),
+    opt("body_weight", Number(D::FORCE)),
+    req("cartilage", MaterialRef),
+    req("bone", MaterialRef),
+    opt("femur_radius", Number(D::LENGTH)),
+    opt("acetabulum_radius", Number(D::LENGTH)),
+    opt("cartilage_thickness", Number(D::LENGTH)),
+    opt("bone_thickness", Number(D::LENGTH)),
+    opt("femur_irregularity", Number(D::LENGTH)),
+    opt("acetabulum_irregularity", Number(D::LENGTH)),
+    opt("incongruity", Number(D::LENGTH)),
+];
+
+const LOAD_FIELDS: &[FieldSpec] = &[
+    opt("force", Vector(D::FORCE)),
+    opt("magnitude", Number(D::FORCE)),
+    opt("direction", Vector(D::NONE)),
+    opt("flexion", Number(D::ANGLE)),
+];
+
+const VARIANT_THICKNESS: &[FieldSpec] = &[opt("thickness", Number(D::LENGTH))];
+
+/// Every block the language knows.
+pub const BLOCKS: &[BlockSpec] = &[
+    BlockSpec {
+        keyword: "study",
+        named: true,
+        repeated: false,
+        kinds: &[KindSpec {
+            name: "study",
+            doc: "the study's name and metadata",
+            fields: &[
+                opt("title", Text),
+                opt("reference", Text),
+                opt("doi", Text),
+                opt("notes", Text),
+            ],
+        }],
+    },
+    BlockSpec {
+        keyword: "specimen",
+        named: true,
+        repeated: true,
+        kinds: &[KindSpec {
+            name: "synthetic_hip",
+            doc: "a seeded synthetic hip: femoral head and acetabulum with cartilage",
+            fields: HIP_FIELDS,
+        }],
+    },
+    BlockSpec {
+        keyword: "material",
+        named: true,
+        repeated: true,
+        kinds: &[
+            KindSpec {
+                name: "neo_hookean",
+                doc: "neo-Hookean hyperelastic: G with K or nu, or `incompressible`",
+                fields: &[
+                    req("G", Number(D::PRESSURE)),
+                    opt("K", Number(D::PRESSURE)),
+                    opt("nu", Number(D::NONE)),
+                    opt("incompressible", Flag),
+                ],
+            },
+            KindSpec {
+                name: "elastic",
+                doc: "isotropic elastic (St Venant-Kirchhoff in large deformation): E and nu",
+                fields: &[req("E", Number(D::PRESSURE)), req("nu", Number(D::NONE))],
+            },
+            KindSpec {
+                name: "rigid",
+                doc: "a rigid body",
+                fields: &[],
+            },
+        ],
+    },
+    BlockSpec {
+        keyword: "variant",
+        named: true,
+        repeated: true,
+        kinds: &[
+            KindSpec {
+                name: "subject_specific",
+                doc: "the specimen as it is (SSM)",
+                fields: &[],
+            },
+            KindSpec {
+                name: "constant_thickness",
+                doc: "subject-specific bone, constant cartilage thickness t = (Ra - Rf)/2 (Model 1)",
+                fields: VARIANT_THICKNESS,
+            },
+            KindSpec {
+                name: "rigid_bone",
+                doc: "subject-specific geometry, rigid bones (Model 2)",
+                fields: &[],
+            },
+            KindSpec {
+                name: "smoothed_cartilage",
+                doc: "subject-specific bone, articular surfaces at R = (Ra + Rf)/2 (Model 3)",
+                fields: &[],
+            },
+            KindSpec {
+                name: "sphere",
+                doc: "best-fit sphere bone, constant thickness (Model 4)",
+                fields: VARIANT_THICKNESS,
+            },
+            KindSpec {
+                name: "conchoid",
+                doc: "best-fit rotational conchoid bone, constant thickness (Model 5)",
+                fields: VARIANT_THICKNESS,
+            },
+        ],
+    },
+    BlockSpec {
+        keyword: "load",
+        named: true,
+        repeated: true,
+        kinds: &[
+            KindSpec {
+                name: "walking",
+                doc: "level walking at peak hip force",
+                fields: LOAD_FIELDS,
+            },
+            KindSpec {
+                name: "stair_ascent",
+                doc: "stair climbing at peak hip force",
+                fields: LOAD_FIELDS,
+            },
+            KindSpec {
+                name: "stair_descent",
+                doc: "descending stairs at peak hip force",
+                fields: LOAD_FIELDS,
+            },
+            KindSpec {
+                name: "static",
+                doc: "a static load of given force",
+                fields: LOAD_FIELDS,
+            },
+        ],
+    },
+    BlockSpec {
+        keyword: "mesh",
+        named: false,
+        repeated: false,
+        kinds: &[KindSpec {
+            name: "mesh",
+            doc: "meshing settings",
+            fields: &[
+                def("element_size", Number(D::LENGTH), 1.5e-3),
+                def("cartilage_layers", Integer, 3.0),
+                def("bone_layers", Integer, 1.0),
+            ],
+        }],
+    },
+    BlockSpec {
+        keyword: "solver",
+        named: false,
+        repeated: false,
+        kinds: &[KindSpec {
+            name: "solver",
+            doc: "solver settings",
+            fields: &[
+                choice("method", &["fe", "dea"], "fe"),
+                def("tolerance", Number(D::NONE), 1e-8),
+                def("max_iterations", Integer, 25.0),
+                def("load_steps", Integer, 1.0),
+                def("gap_tolerance", Number(D::LENGTH), 1e-6),
+                def("pressure_threshold", Number(D::PRESSURE), 0.1e6),
+            ],
+        }],
+    },
+];
+
+/// The spec of a block keyword.
+pub fn block(keyword: &str) -> Option<&'static BlockSpec> {
+    BLOCKS.iter().find(|b| b.keyword == keyword)
+}
+
+/// Every keyword that may start an item, for "did you mean".
+pub fn keywords() -> impl Iterator<Item = &'static str> {
+    BLOCKS
+        .iter()
+        .map(|b| b.keyword)
+        .chain(["sweep", "output", "claim"])
+}
