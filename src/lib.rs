@@ -7,6 +7,13 @@
 //! schedules the stages, `record` writes every run to MCAP, `report` renders
 //! tables and files.
 
+pub mod claims;
+pub mod cli;
+pub mod geometry;
 pub mod language;
 pub mod measure;
+pub mod mesh;
+pub mod record;
+pub mod report;
+pub mod runner;
 pub mod study;

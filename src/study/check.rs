@@ -1057,8 +1057,9 @@ impl Checker {
                 }
             };
             match (lhs, comparison) {
-                (Some((lhs, _)), Some(comparison)) => checks.push(Check {
+                (Some((lhs, dim)), Some(comparison)) => checks.push(Check {
                     text: ch.text.split_whitespace().collect::<Vec<_>>().join(" "),
+                    dim,
                     lhs,
                     comparison,
                 }),
@@ -1237,7 +1238,7 @@ fn study_block_present(name: &str) -> bool {
 }
 
 fn may_be_zero(field: &str) -> bool {
-    field.contains("irregularity") || field.contains("incongruity")
+    field.contains("irregularity") || field.contains("incongruity") || field.contains("variation")
 }
 
 fn fill_defaults(params: &mut BTreeMap<String, Param>, fields: &[FieldSpec]) {

@@ -167,6 +167,8 @@ pub struct Claim {
 pub struct Check {
     /// The check as written, for reports.
     pub text: String,
+    /// The dimension of the checked quantity (for showing numbers in units).
+    pub dim: super::units::Dimension,
     /// The checked quantity.
     pub lhs: ClaimExpr,
     /// How it is compared.

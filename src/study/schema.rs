@@ -115,17 +115,27 @@ pub struct BlockSpec {
 }
 
 const HIP_FIELDS: &[FieldSpec] = &[
-    def("seed", Integer, 1.0),
+    def("seed", Integer, 4.0),
     opt("body_weight", Number(D::FORCE)),
     req("cartilage", MaterialRef),
     req("bone", MaterialRef),
-    opt("femur_radius", Number(D::LENGTH)),
-    opt("acetabulum_radius", Number(D::LENGTH)),
-    opt("cartilage_thickness", Number(D::LENGTH)),
-    opt("bone_thickness", Number(D::LENGTH)),
-    opt("femur_irregularity", Number(D::LENGTH)),
-    opt("acetabulum_irregularity", Number(D::LENGTH)),
+    opt("femoral_articular_radius", Number(D::LENGTH)),
+    opt("femoral_thickness", Number(D::LENGTH)),
+    opt("acetabular_thickness", Number(D::LENGTH)),
+    opt("articular_irregularity", Number(D::LENGTH)),
+    opt("femoral_thickness_variation", Number(D::LENGTH)),
+    opt("acetabular_thickness_variation", Number(D::LENGTH)),
     opt("incongruity", Number(D::LENGTH)),
+    opt("femoral_cortical_thickness", Number(D::LENGTH)),
+    opt("acetabular_cortical_thickness", Number(D::LENGTH)),
+    opt("contact_polar", Number(D::ANGLE)),
+    opt("contact_azimuth", Number(D::ANGLE)),
+    opt("femoral_coverage", Number(D::ANGLE)),
+    opt("acetabular_inclination", Number(D::ANGLE)),
+    opt("acetabular_anteversion", Number(D::ANGLE)),
+    opt("rim", Number(D::ANGLE)),
+    opt("fossa", Number(D::ANGLE)),
+    opt("notch_width", Number(D::ANGLE)),
 ];
 
 const LOAD_FIELDS: &[FieldSpec] = &[

@@ -1,0 +1,385 @@
+//! The command-line interface: argument parsing and the commands, each a thin
+//! layer over the library that renders its errors once.
+
+use crate::claims;
+use crate::language::diagnostic::render_all;
+use crate::measure::{self, Stage};
+use crate::record::{self, RunContext};
+use crate::report;
+use crate::runner::{self, RunOptions, cache::Cache, stages::StandardPipeline};
+use crate::study::{self, Study};
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// arthro: reproducible finite-element studies of cartilage contact.
+#[derive(Debug, Parser)]
+#[command(name = "arthro", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Check study files and report every mistake with line and column.
+    Check {
+        /// Study files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+    /// Run a study: expand cases, compute what the cache lacks, report, record.
+    Run {
+        /// The study file.
+        file: PathBuf,
+        #[command(flatten)]
+        run: RunArgs,
+        /// Folder for run logs (a `<study>/` folder is made inside).
+        #[arg(long, default_value = "runs")]
+        runs_dir: PathBuf,
+    },
+    /// Print the summary and metrics table of a run log.
+    Show {
+        /// An `.mcap` file written by `arthro run`.
+        file: PathBuf,
+    },
+    /// Inspect or clean the cache.
+    Cache {
+        /// ls, gc or clear.
+        #[command(subcommand)]
+        action: CacheAction,
+        /// The cache folder.
+        #[arg(long, default_value = ".arthro/cache", global = true)]
+        cache_dir: PathBuf,
+    },
+    /// Export the models of a study's cases for other tools.
+    Export {
+        /// The study file.
+        file: PathBuf,
+        /// Write one VTU file per case mesh into this folder (ParaView).
+        #[arg(long)]
+        vtu: Option<PathBuf>,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+}
+
+/// Options shared by commands that run stages.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Worker threads (default: all cores).
+    #[arg(long, short = 'j')]
+    pub jobs: Option<usize>,
+    /// Only cases whose name matches this glob, e.g. `sphere/*`.
+    #[arg(long)]
+    pub only: Option<String>,
+    /// No progress bar.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+    /// The cache folder.
+    #[arg(long, default_value = ".arthro/cache")]
+    pub cache_dir: PathBuf,
+}
+
+impl RunArgs {
+    fn options(&self) -> RunOptions {
+        RunOptions {
+            jobs: self
+                .jobs
+                .unwrap_or_else(|| RunOptions::default().jobs)
+                .max(1),
+            only: self.only.clone(),
+            quiet: self.quiet,
+            cache_dir: self.cache_dir.clone(),
+        }
+    }
+}
+
+/// Cache subcommands.
+#[derive(Debug, Subcommand)]
+pub enum CacheAction {
+    /// List entries by stage with sizes.
+    Ls,
+    /// Remove corrupt entries, partial files and entries made by other code versions.
+    Gc,
+    /// Remove the whole cache.
+    Clear,
+}
+
+/// Entry point: parse arguments and run the command.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(code) => code,
+        Err(message) => {
+            eprintln!("{message}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<ExitCode, String> {
+    match cli.command {
+        Command::Check { files } => check(&files),
+        Command::Run {
+            file,
+            run,
+            runs_dir,
+        } => run_study(&file, &run, &runs_dir),
+        Command::Show { file } => show(&file),
+        Command::Cache { action, cache_dir } => cache(action, &cache_dir),
+        Command::Export { file, vtu, run } => export(&file, vtu.as_deref(), &run),
+    }
+}
+
+/// Read and check a study, rendering diagnostics.
+pub fn load(file: &Path) -> Result<(String, Study), String> {
+    let source = std::fs::read_to_string(file)
+        .map_err(|e| format!("error: cannot read {}: {e}", file.display()))?;
+    match study::check_source(&source) {
+        Ok(s) => Ok((source, s)),
+        Err(diags) => Err(render_all(&diags, &file.display().to_string(), &source)),
+    }
+}
+
+fn check(files: &[PathBuf]) -> Result<ExitCode, String> {
+    let mut failed = false;
+    for f in files {
+        match load(f) {
+            Ok((_, s)) => {
+                let cases = study::expand(&s);
+                println!(
+                    "{}: ok — study `{}`, {} cases",
+                    f.display(),
+                    s.name,
+                    cases.len()
+                );
+                let later: Vec<&str> = requested_outputs(&s)
+                    .iter()
+                    .filter_map(|o| measure::metric(o))
+                    .filter(|m| !m.stage.implemented())
+                    .map(|m| m.name)
+                    .collect();
+                if !later.is_empty() {
+                    println!(
+                        "  not computable by this version (needs the solve stage): {}",
+                        later.join(", ")
+                    );
+                }
+            }
+            Err(text) => {
+                eprint!("{text}");
+                failed = true;
+            }
+        }
+    }
+    Ok(if failed {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// The outputs a study asks for, or every metric of the implemented stages.
+fn requested_outputs(s: &Study) -> Vec<String> {
+    if s.outputs.is_empty() {
+        measure::METRICS
+            .iter()
+            .filter(|m| m.stage != Stage::Solve)
+            .map(|m| m.name.to_string())
+            .collect()
+    } else {
+        s.outputs.clone()
+    }
+}
+
+fn now_unix() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, String> {
+    let (source, s) = load(file)?;
+    let opts = args.options();
+    let started = now_unix();
+    let pipeline = StandardPipeline;
+    let report = runner::run(&s, &pipeline, &opts).map_err(|e| format!("error: {e}"))?;
+    for w in &report.warnings {
+        eprintln!("{w}");
+    }
+    let verdicts = claims::evaluate(&s, &report.cases);
+    let outputs = requested_outputs(&s);
+    let rows: Vec<(String, measure::Metrics)> = report
+        .cases
+        .iter()
+        .map(|c| (c.case.name.clone(), c.metrics()))
+        .collect();
+    println!("study `{}`: {} cases", s.name, report.cases.len());
+    print!("{}", report::metrics_table(&rows, &outputs));
+    let mut failed = false;
+    for c in &report.cases {
+        for st in &c.stages {
+            if let runner::Status::Failed(m) = &st.status {
+                failed = true;
+                eprintln!("error: {} {} failed: {m}", c.case.name, st.stage.name());
+            }
+        }
+    }
+    let pending: Vec<&str> = outputs
+        .iter()
+        .filter_map(|o| measure::metric(o))
+        .filter(|m| !m.stage.implemented())
+        .map(|m| m.name)
+        .collect();
+    if !pending.is_empty() {
+        println!(
+            "— = not computable by this version: {} need the solve stage",
+            pending.join(", ")
+        );
+    }
+    if !verdicts.is_empty() {
+        println!();
+        print!("{}", report::claims_table(&verdicts));
+    }
+    let counts = report.counts();
+    let summary: Vec<String> = counts.iter().map(|(k, v)| format!("{v} {k}")).collect();
+    println!("stages: {}  ({:.2} s)", summary.join(", "), report.seconds);
+
+    let ctx = RunContext {
+        study_file: file,
+        source: &source,
+        study_name: &s.name,
+        jobs: opts.jobs,
+    };
+    let messages = record::run_messages(&ctx, &report, &verdicts, started);
+    let dir = runs_dir.join(&s.name);
+    let path = record::new_run_path(&dir, started);
+    record::write_mcap(&path, &messages)
+        .map_err(|e| format!("error: could not write the run log: {e}"))?;
+    println!("run log: {}", path.display());
+    Ok(if failed {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+fn show(file: &Path) -> Result<ExitCode, String> {
+    let messages = record::read_mcap(file).map_err(|e| format!("error: {e}"))?;
+    let mut rows = Vec::new();
+    let mut columns: Vec<String> = Vec::new();
+    let mut claims_out = Vec::new();
+    for m in &messages {
+        match m.topic.as_str() {
+            "/study/source" => {
+                println!(
+                    "study `{}` from {} (arthro {})",
+                    m.body["study"].as_str().unwrap_or("?"),
+                    m.body["file"].as_str().unwrap_or("?"),
+                    m.body["arthro_version"].as_str().unwrap_or("?")
+                );
+            }
+            "/metrics" => {
+                if let Ok(lm) = serde_json::from_value::<record::LoggedMetrics>(m.body.clone()) {
+                    for k in lm.metrics.keys() {
+                        if !columns.contains(k) {
+                            columns.push(k.clone());
+                        }
+                    }
+                    rows.push((lm.case, lm.metrics));
+                }
+            }
+            "/claims" => {
+                if let Ok(c) = serde_json::from_value::<claims::ClaimOutcome>(m.body.clone()) {
+                    claims_out.push(c);
+                }
+            }
+            "/run/timing" => {
+                println!(
+                    "run: {:.2} s on {} threads; stages {}",
+                    m.body["seconds"].as_f64().unwrap_or(0.0),
+                    m.body["jobs"].as_u64().unwrap_or(0),
+                    m.body["counts"]
+                );
+            }
+            _ => {}
+        }
+    }
+    let order: Vec<String> = measure::METRICS
+        .iter()
+        .map(|m| m.name.to_string())
+        .filter(|n| columns.contains(n))
+        .collect();
+    print!("{}", report::metrics_table(&rows, &order));
+    if !claims_out.is_empty() {
+        println!();
+        print!("{}", report::claims_table(&claims_out));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cache(action: CacheAction, dir: &Path) -> Result<ExitCode, String> {
+    let cache = Cache::new(dir);
+    match action {
+        CacheAction::Ls => {
+            let list = cache.list().map_err(|e| format!("error: {e}"))?;
+            let mut by_stage: std::collections::BTreeMap<&str, (usize, u64)> = Default::default();
+            for l in &list {
+                let e = by_stage.entry(l.stage.as_str()).or_default();
+                e.0 += 1;
+                e.1 += l.bytes;
+            }
+            println!("cache {}", dir.display());
+            for (stage, (n, bytes)) in &by_stage {
+                println!(
+                    "  {stage:10} {n:6} entries {:10.1} MiB",
+                    *bytes as f64 / 1048576.0
+                );
+            }
+            if by_stage.is_empty() {
+                println!("  (empty)");
+            }
+        }
+        CacheAction::Gc => {
+            let current: std::collections::BTreeMap<&str, String> = runner::stages::salts();
+            let mut removed = 0;
+            for l in cache.list().map_err(|e| format!("error: {e}"))? {
+                let reason = match cache.verify(&l) {
+                    Err(r) => Some(r),
+                    Ok(e) if current.get(e.meta.stage.as_str()) != Some(&e.meta.salt) => {
+                        Some("made by another code version".to_string())
+                    }
+                    Ok(_) => None,
+                };
+                if let Some(r) = reason {
+                    println!("removing {}: {r}", l.path.display());
+                    std::fs::remove_file(&l.path)
+                        .map_err(|e| format!("error: {}: {e}", l.path.display()))?;
+                    removed += 1;
+                }
+            }
+            println!("gc: removed {removed} entries");
+        }
+        CacheAction::Clear => {
+            cache.clear().map_err(|e| format!("error: {e}"))?;
+            println!("cleared {}", dir.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn export(file: &Path, vtu: Option<&Path>, args: &RunArgs) -> Result<ExitCode, String> {
+    let (_, s) = load(file)?;
+    let Some(dir) = vtu else {
+        return Err("error: say what to export, e.g. `--vtu out/`".into());
+    };
+    let opts = args.options();
+    let written = runner::stages::export_vtu(&s, &opts, dir).map_err(|e| format!("error: {e}"))?;
+    for p in written {
+        println!("wrote {}", p.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,398 @@
+//! Hexahedral meshing of the hip (mm).
+//!
+//! Generic pipeline, reused by the knee: **parameter-domain quad mesh**
+//! ([`quad::QuadMesh2`]: O-grid disc, annulus/O-grid around a hole, masks)
+//! → **map to 3-D** through a chart of the sphere of directions
+//! ([`chart::SphereChart`]) → **extrude** between stacked radial surfaces with
+//! N layers per segment ([`extrude::extrude`]) → hex8.
+//!
+//! # Node order and faces
+//! Elements use the VTK_HEXAHEDRON / Abaqus C3D8 node order: nodes 0–3 the
+//! bottom face counter-clockwise seen from the top, nodes 4–7 the top face
+//! (4 above 0, …), giving a positive Jacobian. "Bottom" is always the inner
+//! (closer to the joint centre) side. Local faces follow Abaqus S1..S6 → 0..5
+//! (0-based node lists, in Abaqus order: their right-hand-rule normal points
+//! into the element):
+//!
+//! | face | Abaqus | nodes | here |
+//! |---|---|---|---|
+//! | 0 | S1 | 0 1 2 3 | inner (towards the joint centre) |
+//! | 1 | S2 | 4 7 6 5 | outer |
+//! | 2 | S3 | 0 4 5 1 | side |
+//! | 3 | S4 | 1 5 6 2 | side |
+//! | 4 | S5 | 2 6 7 3 | side |
+//! | 5 | S6 | 3 7 4 0 | side |
+//!
+//! The femoral articular surface is face 1 of the outer femoral cartilage
+//! layer, the acetabular articular surface face 0 of the inner acetabular
+//! cartilage layer. Cartilage and bone of one side share their interface
+//! nodes (bonded).
+
+pub mod chart;
+pub mod extrude;
+pub mod quad;
+pub mod quality;
+pub mod vtu;
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::geometry::hip::HipGeometry;
+use chart::SphereChart;
+use extrude::{Segment, extrude};
+use quad::QuadMesh2;
+
+/// Local node lists of the six faces (Abaqus S1..S6 → 0..5). As in Abaqus,
+/// the right-hand-rule normal of each list points *into* the element; the
+/// outward normal is its negative.
+pub const HEX_FACES: [[usize; 4]; 6] = [
+    [0, 1, 2, 3],
+    [4, 7, 6, 5],
+    [0, 4, 5, 1],
+    [1, 5, 6, 2],
+    [2, 6, 7, 3],
+    [3, 7, 4, 0],
+];
+
+/// Meshing errors.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum MeshError {
+    /// A meshing parameter is out of range.
+    #[error("invalid mesh parameter `{name}`: {reason}")]
+    InvalidParameter {
+        /// Parameter name.
+        name: &'static str,
+        /// What is required.
+        reason: &'static str,
+    },
+    /// A 2-D cell has zero area.
+    #[error("degenerate parameter-domain cell {cell}")]
+    DegenerateCell {
+        /// Cell index.
+        cell: usize,
+    },
+    /// A segment to extrude has non-positive thickness.
+    #[error("part {part}: non-positive thickness {thickness} mm")]
+    NonPositiveThickness {
+        /// Part name.
+        part: String,
+        /// Thickness found (mm).
+        thickness: f64,
+    },
+    /// A surface could not be evaluated (ray misses it).
+    #[error("surface {0} could not be evaluated along a mesh ray")]
+    SurfaceEvaluation(&'static str),
+    /// An element has a non-positive Jacobian at a Gauss point.
+    #[error("element {element} has Jacobian {det} ≤ 0 at Gauss point {gauss_point}")]
+    InvertedElement {
+        /// Element index.
+        element: usize,
+        /// Gauss point 0..8.
+        gauss_point: usize,
+        /// Determinant found.
+        det: f64,
+    },
+}
+
+/// Kind of tissue of a part.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PartKind {
+    /// Articular cartilage.
+    Cartilage,
+    /// (Cortical) bone.
+    Bone,
+}
+
+/// A mesh part (element block).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Part {
+    /// Part name, e.g. `femoral_cartilage`.
+    pub name: String,
+    /// Tissue kind.
+    pub kind: PartKind,
+    /// Treat as a rigid body (Model 2 bones).
+    pub rigid: bool,
+}
+
+/// A hexahedral mesh with parts, node sets and face sets (mm).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HexMesh {
+    /// Node coordinates (mm).
+    pub nodes: Vec<[f64; 3]>,
+    /// Hex8 connectivity, VTK/Abaqus C3D8 order (module docs).
+    pub elements: Vec<[usize; 8]>,
+    /// Part index of each element.
+    pub element_part: Vec<usize>,
+    /// Parts.
+    pub parts: Vec<Part>,
+    /// Named node sets (sorted, unique node indices).
+    pub node_sets: BTreeMap<String, Vec<usize>>,
+    /// Named face sets: `(element, local face 0..6)`, Abaqus S1..S6 → 0..5.
+    pub face_sets: BTreeMap<String, Vec<(usize, u8)>>,
+}
+
+impl HexMesh {
+    /// Empty mesh with the given parts.
+    pub fn with_parts(parts: Vec<Part>) -> Self {
+        Self {
+            nodes: Vec::new(),
+            elements: Vec::new(),
+            element_part: Vec::new(),
+            parts,
+            node_sets: BTreeMap::new(),
+            face_sets: BTreeMap::new(),
+        }
+    }
+
+    /// Index of the part called `name`.
+    pub fn part_index(&self, name: &str) -> Option<usize> {
+        self.parts.iter().position(|p| p.name == name)
+    }
+
+    /// Number of elements in each part.
+    pub fn part_counts(&self) -> Vec<usize> {
+        let mut c = vec![0; self.parts.len()];
+        for &p in &self.element_part {
+            if let Some(n) = c.get_mut(p) {
+                *n += 1;
+            }
+        }
+        c
+    }
+
+    /// Number of cartilage elements.
+    pub fn cartilage_elements(&self) -> usize {
+        self.element_part
+            .iter()
+            .filter(|&&p| self.parts[p].kind == PartKind::Cartilage)
+            .count()
+    }
+}
+
+/// Meshing resolution.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MeshParams {
+    /// Target edge length on the articular surfaces (mm).
+    pub element_size: f64,
+    /// Element layers through each cartilage layer.
+    pub cartilage_layers: usize,
+    /// Element layers through each cortical bone shell.
+    pub bone_layers: usize,
+}
+
+impl MeshParams {
+    /// Coarse preset for tests: 2.5 mm, 2 cartilage layers, 1 bone layer
+    /// (≈ 2.7k cartilage hexes, ≈ 4k in total).
+    pub fn coarse() -> Self {
+        Self {
+            element_size: 2.5,
+            cartilage_layers: 2,
+            bone_layers: 1,
+        }
+    }
+
+    /// Paper-like density (Anderson et al. 2010: ~37,000 cartilage hexes):
+    /// 1.05 mm, 4 cartilage layers, 1 bone layer.
+    pub fn paper() -> Self {
+        Self {
+            element_size: 1.05,
+            cartilage_layers: 4,
+            bone_layers: 1,
+        }
+    }
+
+    /// Check the parameters (element size > 0 and ≥ 0.05 mm, layers 1..=64).
+    pub fn validate(&self) -> Result<(), MeshError> {
+        if !(self.element_size.is_finite() && self.element_size >= 0.05) {
+            return Err(MeshError::InvalidParameter {
+                name: "element_size",
+                reason: "must be finite and ≥ 0.05 mm",
+            });
+        }
+        if !(1..=64).contains(&self.cartilage_layers) {
+            return Err(MeshError::InvalidParameter {
+                name: "cartilage_layers",
+                reason: "must be in 1..=64",
+            });
+        }
+        if !(1..=64).contains(&self.bone_layers) {
+            return Err(MeshError::InvalidParameter {
+                name: "bone_layers",
+                reason: "must be in 1..=64",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Radius (mm) used to turn the target element size into chart divisions:
+/// Eq. 2 `R = (Ra + Rf)/2` of the subject-specific fits, which all variants
+/// share, so every variant gets the same mesh topology and element count (as
+/// in the paper).
+pub fn reference_radius(g: &HipGeometry) -> Result<f64, MeshError> {
+    let r = crate::geometry::variant::eq2_radius(&g.fits);
+    if r.is_finite() && r > 0.0 {
+        Ok(r)
+    } else {
+        Err(MeshError::SurfaceEvaluation("reference radius (fits)"))
+    }
+}
+
+/// Quad mesh of the femoral cartilage cap (O-grid disc in the femoral chart).
+pub fn femoral_quads(g: &HipGeometry, h: f64) -> Result<(QuadMesh2, SphereChart), MeshError> {
+    let chart = SphereChart::new(g.femoral_cap.axis, [0.0, 0.0, 1.0]);
+    let rho = g.femoral_cap.half_angle;
+    let r = reference_radius(g)?;
+    let smax = if rho >= std::f64::consts::FRAC_PI_2 {
+        1.0
+    } else {
+        rho.sin()
+    };
+    let n = ((2.0 * std::f64::consts::PI * r * smax / (4.0 * h)).ceil() as usize).max(2);
+    let core = (n as f64 * h / (2.0 * r)).min(0.45 * rho);
+    let n_ring = ((r * (rho - 1.2 * core) / h).ceil() as usize).max(1);
+    Ok((QuadMesh2::disc_ogrid(rho, core, n, n_ring)?, chart))
+}
+
+/// Quad mesh of the acetabular lunate (annular sector around the fossa,
+/// open at the notch) in the acetabular chart.
+pub fn acetabular_quads(g: &HipGeometry, h: f64) -> Result<(QuadMesh2, SphereChart), MeshError> {
+    let f = &g.frame;
+    let chart = SphereChart {
+        pole: f.acetabular_pole,
+        e1: f.acetabular_e1,
+        e2: f.acetabular_e2,
+    };
+    let l = g.lunate;
+    let r = reference_radius(g)?;
+    let (phi0, phi1) = l.azimuth_range();
+    let smax = if l.rim >= std::f64::consts::FRAC_PI_2 {
+        1.0
+    } else {
+        l.rim.sin()
+    };
+    let n_phi = ((r * smax * (phi1 - phi0) / h).ceil() as usize).max(2);
+    let width = (0..64)
+        .map(|i| {
+            let phi = phi0 + (phi1 - phi0) * i as f64 / 63.0;
+            l.outer(phi) - l.inner(phi)
+        })
+        .fold(0.0, f64::max);
+    let n_r = ((r * width / h).ceil() as usize).max(1);
+    let q = QuadMesh2::annulus_sector(|p| l.inner(p), |p| l.outer(p), phi0, phi1, n_r, n_phi)?;
+    Ok((q, chart))
+}
+
+fn set_of(levels: &[usize]) -> Vec<usize> {
+    let mut v = levels.to_vec();
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+/// Mesh a hip geometry: parts `femoral_cartilage`, `acetabular_cartilage`,
+/// `femoral_bone`, `acetabular_bone` (bones are a cortical shell under the
+/// cartilage, flagged rigid for Model 2). Node sets `femoral_bone_inner`,
+/// `femoral_interface`, `femoral_articular`, `acetabular_articular`,
+/// `acetabular_interface`, `acetabular_bone_outer`; face sets
+/// `femoral_articular`, `acetabular_articular`, `femoral_bone_inner`,
+/// `acetabular_bone_outer`.
+pub fn mesh_hip(g: &HipGeometry, mp: &MeshParams) -> Result<HexMesh, MeshError> {
+    mp.validate()?;
+    let part = |name: &str, kind, rigid| Part {
+        name: name.to_string(),
+        kind,
+        rigid,
+    };
+    let mut mesh = HexMesh::with_parts(vec![
+        part("femoral_cartilage", PartKind::Cartilage, false),
+        part("acetabular_cartilage", PartKind::Cartilage, false),
+        part("femoral_bone", PartKind::Bone, g.bone_rigid),
+        part("acetabular_bone", PartKind::Bone, g.bone_rigid),
+    ]);
+    let h = mp.element_size;
+    // Femur: cortical inner → bone interface → articular.
+    let (fq, fc) = femoral_quads(g, h)?;
+    let tcf = g.femoral_cortical_thickness;
+    let fb_in = |u: [f64; 3]| g.femoral_bone.radius(u) - tcf;
+    let fb = |u: [f64; 3]| g.femoral_bone.radius(u);
+    let fa = |u: [f64; 3]| g.femoral_articular.radius(u);
+    let fe = extrude(
+        &mut mesh,
+        &fq,
+        &fc,
+        &[&fb_in, &fb, &fa],
+        &[
+            Segment {
+                layers: mp.bone_layers,
+                part: 2,
+            },
+            Segment {
+                layers: mp.cartilage_layers,
+                part: 0,
+            },
+        ],
+        &["femoral_bone", "femoral_cartilage"],
+    )?;
+    // Acetabulum: articular → bone interface → cortical outer.
+    let (aq, ac) = acetabular_quads(g, h)?;
+    let tca = g.acetabular_cortical_thickness;
+    let aa = |u: [f64; 3]| g.acetabular_articular.radius(u);
+    let ab = |u: [f64; 3]| g.acetabular_bone.radius(u);
+    let ab_out = |u: [f64; 3]| g.acetabular_bone.radius(u) + tca;
+    let ae = extrude(
+        &mut mesh,
+        &aq,
+        &ac,
+        &[&aa, &ab, &ab_out],
+        &[
+            Segment {
+                layers: mp.cartilage_layers,
+                part: 1,
+            },
+            Segment {
+                layers: mp.bone_layers,
+                part: 3,
+            },
+        ],
+        &["acetabular_cartilage", "acetabular_bone"],
+    )?;
+    if mesh.nodes.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
+        return Err(MeshError::SurfaceEvaluation("hip surface"));
+    }
+    let ns = &mut mesh.node_sets;
+    ns.insert("femoral_bone_inner".into(), set_of(&fe.levels[0]));
+    ns.insert(
+        "femoral_interface".into(),
+        set_of(&fe.levels[fe.surface_level[1]]),
+    );
+    ns.insert(
+        "femoral_articular".into(),
+        set_of(&fe.levels[fe.surface_level[2]]),
+    );
+    ns.insert("acetabular_articular".into(), set_of(&ae.levels[0]));
+    ns.insert(
+        "acetabular_interface".into(),
+        set_of(&ae.levels[ae.surface_level[1]]),
+    );
+    ns.insert(
+        "acetabular_bone_outer".into(),
+        set_of(&ae.levels[ae.surface_level[2]]),
+    );
+    let fs = &mut mesh.face_sets;
+    let top = |ids: &Vec<usize>| ids.iter().map(|&e| (e, 1u8)).collect::<Vec<_>>();
+    let bottom = |ids: &Vec<usize>| ids.iter().map(|&e| (e, 0u8)).collect::<Vec<_>>();
+    fs.insert(
+        "femoral_articular".into(),
+        top(fe.layer_elements.last().unwrap_or(&Vec::new())),
+    );
+    fs.insert("femoral_bone_inner".into(), bottom(&fe.layer_elements[0]));
+    fs.insert("acetabular_articular".into(), bottom(&ae.layer_elements[0]));
+    fs.insert(
+        "acetabular_bone_outer".into(),
+        top(ae.layer_elements.last().unwrap_or(&Vec::new())),
+    );
+    Ok(mesh)
+}

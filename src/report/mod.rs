@@ -1,0 +1,130 @@
+//! Reports: the tables a run prints, in plain text.
+
+use crate::claims::{ClaimOutcome, Verdict};
+use crate::measure::{self, Metrics};
+use crate::study::units;
+use std::fmt::Write as _;
+
+/// A metrics table: one row per case, one column per metric, values in the
+/// display unit of each metric (mm, MPa, mm², ...).
+pub fn metrics_table(rows: &[(String, Metrics)], columns: &[String]) -> String {
+    let mut header = vec!["case".to_string()];
+    for c in columns {
+        let unit = measure::metric(c)
+            .map(|m| m.dim.display_unit().0)
+            .unwrap_or("");
+        header.push(if unit.is_empty() {
+            c.clone()
+        } else {
+            format!("{c} ({unit})")
+        });
+    }
+    let mut table = vec![header];
+    for (name, m) in rows {
+        let mut row = vec![name.clone()];
+        for c in columns {
+            let factor = measure::metric(c)
+                .map(|m| m.dim.display_unit().1)
+                .unwrap_or(1.0);
+            row.push(
+                m.get(c)
+                    .map_or("—".to_string(), |v| units::format_number(v * factor)),
+            );
+        }
+        table.push(row);
+    }
+    render(&table)
+}
+
+/// The claims with their verdicts, and the numbers behind each.
+pub fn claims_table(claims: &[ClaimOutcome]) -> String {
+    let mut out = String::new();
+    for c in claims {
+        let _ = writeln!(
+            out,
+            "[{}] {}{}",
+            c.verdict.words(),
+            c.name,
+            c.text.as_ref().map_or(String::new(), |t| format!(": {t}"))
+        );
+        if let Some(s) = &c.source {
+            let _ = writeln!(out, "    source: {s}");
+        }
+        let mut reasons: Vec<&str> = Vec::new();
+        for ch in &c.checks {
+            match (ch.passed, ch.value) {
+                (Some(p), Some(v)) => {
+                    let _ = writeln!(
+                        out,
+                        "    {} {}{}: {} {}",
+                        if p { "ok  " } else { "FAIL" },
+                        ch.check,
+                        if ch.binding.is_empty() {
+                            String::new()
+                        } else {
+                            format!(" [{}]", ch.binding)
+                        },
+                        ch.shown.clone().unwrap_or_else(|| units::format_number(v)),
+                        ch.against.as_deref().unwrap_or("")
+                    );
+                }
+                _ => {
+                    if let Some(r) = ch.reason.as_deref()
+                        && !reasons.contains(&r)
+                    {
+                        reasons.push(r);
+                    }
+                }
+            }
+        }
+        if c.verdict == Verdict::NotComputable || !reasons.is_empty() {
+            for r in reasons.iter().take(3) {
+                let _ = writeln!(out, "    not computable: {r}");
+            }
+            if reasons.len() > 3 {
+                let _ = writeln!(out, "    ... and {} more", reasons.len() - 3);
+            }
+        }
+    }
+    let count = |v| claims.iter().filter(|c| c.verdict == v).count();
+    let _ = writeln!(
+        out,
+        "claims: {} reproduced, {} not reproduced, {} not yet computable",
+        count(Verdict::Reproduced),
+        count(Verdict::NotReproduced),
+        count(Verdict::NotComputable)
+    );
+    out
+}
+
+/// Align a table of strings in columns.
+pub fn render(table: &[Vec<String>]) -> String {
+    let cols = table.iter().map(Vec::len).max().unwrap_or(0);
+    let mut widths = vec![0; cols];
+    for row in table {
+        for (i, cell) in row.iter().enumerate() {
+            widths[i] = widths[i].max(cell.chars().count());
+        }
+    }
+    let mut out = String::new();
+    for (r, row) in table.iter().enumerate() {
+        let line: Vec<String> = row
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let pad = widths[i] - c.chars().count();
+                if i == 0 {
+                    format!("{c}{}", " ".repeat(pad))
+                } else {
+                    format!("{}{c}", " ".repeat(pad))
+                }
+            })
+            .collect();
+        let _ = writeln!(out, "{}", line.join("  ").trim_end());
+        if r == 0 {
+            let total: usize = widths.iter().sum::<usize>() + 2 * cols.saturating_sub(1);
+            let _ = writeln!(out, "{}", "-".repeat(total));
+        }
+    }
+    out
+}

@@ -1,0 +1,554 @@
+//! The runner: expands a study into cases, keys every stage of every case,
+//! reuses what the cache holds, computes the rest in parallel and reports what
+//! happened.
+//!
+//! Stages of all cases are gathered by key, so a geometry shared by three
+//! load cases is computed once. Stages run level by level (all geometries,
+//! then all meshes, ...), each level in parallel on a rayon pool of
+//! `--jobs` threads. Every stage result is a pure function of its key, so the
+//! outcome does not depend on scheduling.
+
+pub mod cache;
+pub mod key;
+pub mod stages;
+
+use crate::measure::{Metrics, Stage};
+use crate::study::{Case, Study};
+use cache::{Cache, Entry, EntryMeta, Lookup};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use key::{Key, KeyInputs, stage_key};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::Instant;
+
+mod source_hashes {
+    include!(concat!(env!("OUT_DIR"), "/source_hashes.rs"));
+}
+
+/// The code-version salt of a stage: the crate version plus the hashes of the
+/// source modules its result depends on (from `build.rs`), so any edit of
+/// those modules, or of `Cargo.lock`, changes every key of the stage.
+pub fn salt(modules: &[&str]) -> String {
+    let mut h = blake3::Hasher::new();
+    h.update(env!("CARGO_PKG_VERSION").as_bytes());
+    for m in modules {
+        let hash = source_hashes::SOURCE_HASHES
+            .iter()
+            .find(|(name, _)| name == m)
+            .map_or("absent", |(_, h)| h);
+        h.update(m.as_bytes());
+        h.update(hash.as_bytes());
+    }
+    h.finalize().to_hex()[..16].to_string()
+}
+
+/// One stage of a case, ready to be keyed.
+#[derive(Debug, Clone)]
+pub struct PlannedStage {
+    /// Which stage.
+    pub stage: Stage,
+    /// Its parameters, SI, as a JSON value (the key covers all of it).
+    pub params: serde_json::Value,
+    /// The version of its code.
+    pub salt: String,
+    /// Input files whose bytes the result depends on.
+    pub files: Vec<PathBuf>,
+}
+
+/// A step of a case's chain.
+#[derive(Debug, Clone)]
+pub enum StagePlan {
+    /// The stage can run.
+    Run(PlannedStage),
+    /// This version cannot compute the stage; the reason says why.
+    NotComputable {
+        /// Which stage.
+        stage: Stage,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// What a stage computed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Product {
+    /// Small summary for the record.
+    pub summary: serde_json::Value,
+    /// Metrics (SI).
+    pub metrics: Metrics,
+    /// The full output, serialised, for downstream stages.
+    pub payload: Vec<u8>,
+}
+
+/// A stage that failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{stage} failed: {message}")]
+pub struct StageError {
+    /// Stage name.
+    pub stage: String,
+    /// What went wrong.
+    pub message: String,
+}
+
+/// Turns cases into stage chains and computes stages. The hip and knee
+/// pipelines implement it; tests use small fakes.
+pub trait Pipeline: Sync {
+    /// The chain of stages of a case, upstream first.
+    fn plan(&self, case: &Case) -> Vec<StagePlan>;
+    /// Compute one stage from its parameters and the payload of the stage
+    /// before it.
+    fn compute(&self, stage: &PlannedStage, upstream: Option<&[u8]>)
+    -> Result<Product, StageError>;
+}
+
+/// How a stage's result was obtained.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Read from the cache.
+    Hit,
+    /// Computed in this run (and cached).
+    Computed,
+    /// Computed because the cached entry was corrupt.
+    Recomputed,
+    /// The stage failed; nothing was cached.
+    Failed(String),
+    /// An upstream stage failed or was not computable.
+    Skipped,
+    /// This version cannot compute it.
+    NotComputable(String),
+}
+
+impl Status {
+    /// Did the stage produce a result?
+    pub fn ok(&self) -> bool {
+        matches!(self, Status::Hit | Status::Computed | Status::Recomputed)
+    }
+}
+
+/// One stage of one case, as run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageRecord {
+    /// Which stage.
+    pub stage: Stage,
+    /// Its key (none when not computable).
+    pub key: Option<Key>,
+    /// The key of the stage before it.
+    pub upstream: Option<Key>,
+    /// Parameters it was keyed on.
+    pub params: serde_json::Value,
+    /// How the result was obtained.
+    pub status: Status,
+    /// Summary (empty when it has no result).
+    pub summary: serde_json::Value,
+    /// Metrics.
+    pub metrics: Metrics,
+    /// Wall time spent on it in this run, seconds (0 for a hit shared with another case).
+    pub seconds: f64,
+}
+
+/// The outcome of one case.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaseResult {
+    /// The case.
+    pub case: Case,
+    /// Its stages, upstream first.
+    pub stages: Vec<StageRecord>,
+}
+
+impl CaseResult {
+    /// All metrics of all stages that produced a result.
+    pub fn metrics(&self) -> Metrics {
+        let mut m = Metrics::new();
+        for s in &self.stages {
+            m.extend(s.metrics.iter().map(|(k, v)| (k.clone(), *v)));
+        }
+        m
+    }
+
+    /// The status of the stage that produces a metric, if the case has it.
+    pub fn stage_status(&self, stage: Stage) -> Option<&Status> {
+        self.stages
+            .iter()
+            .find(|s| s.stage == stage)
+            .map(|s| &s.status)
+    }
+}
+
+/// Options of a run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Worker threads (at least 1).
+    pub jobs: usize,
+    /// Only cases whose name matches this glob.
+    pub only: Option<String>,
+    /// No progress bar.
+    pub quiet: bool,
+    /// The cache folder.
+    pub cache_dir: PathBuf,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            only: None,
+            quiet: true,
+            cache_dir: PathBuf::from(".arthro/cache"),
+        }
+    }
+}
+
+/// Everything a run produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunReport {
+    /// Case results in case order.
+    pub cases: Vec<CaseResult>,
+    /// Warnings (corrupt cache entries, cache write failures).
+    pub warnings: Vec<String>,
+    /// Total wall time, seconds.
+    pub seconds: f64,
+}
+
+impl RunReport {
+    /// Count of stages by status name.
+    pub fn counts(&self) -> BTreeMap<&'static str, usize> {
+        let mut c = BTreeMap::new();
+        for s in self.cases.iter().flat_map(|c| &c.stages) {
+            let name = match s.status {
+                Status::Hit => "hit",
+                Status::Computed => "computed",
+                Status::Recomputed => "recomputed",
+                Status::Failed(_) => "failed",
+                Status::Skipped => "skipped",
+                Status::NotComputable(_) => "not computable",
+            };
+            *c.entry(name).or_insert(0) += 1;
+        }
+        c
+    }
+}
+
+/// Why a run could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// `--only` is not a valid glob.
+    #[error("bad --only pattern `{pattern}`: {message}")]
+    BadGlob {
+        /// The pattern.
+        pattern: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// `--only` matched no case.
+    #[error("--only `{pattern}` matches no case; cases are named like `{example}`")]
+    NoCase {
+        /// The pattern.
+        pattern: String,
+        /// A case name.
+        example: String,
+    },
+    /// An input file could not be read.
+    #[error("cannot read input file {path}: {source}")]
+    InputFile {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The thread pool could not be built.
+    #[error("cannot start {jobs} worker threads: {message}")]
+    Pool {
+        /// Requested threads.
+        jobs: usize,
+        /// The error.
+        message: String,
+    },
+}
+
+/// The cases of a study selected by `--only`.
+pub fn select_cases(study: &Study, only: Option<&str>) -> Result<Vec<Case>, RunError> {
+    let cases = crate::study::expand(study);
+    let Some(pattern) = only else {
+        return Ok(cases);
+    };
+    let glob = globset::Glob::new(pattern)
+        .map_err(|e| RunError::BadGlob {
+            pattern: pattern.to_string(),
+            message: e.kind().to_string(),
+        })?
+        .compile_matcher();
+    let example = cases.first().map(|c| c.name.clone()).unwrap_or_default();
+    let selected: Vec<Case> = cases
+        .into_iter()
+        .filter(|c| glob.is_match(&c.name))
+        .collect();
+    if selected.is_empty() {
+        return Err(RunError::NoCase {
+            pattern: pattern.to_string(),
+            example,
+        });
+    }
+    Ok(selected)
+}
+
+struct Node {
+    planned: PlannedStage,
+    upstream: Option<Key>,
+}
+
+/// Outcome of one unique stage node.
+#[derive(Clone)]
+struct Done {
+    status: Status,
+    meta: Option<EntryMeta>,
+    payload: Option<std::sync::Arc<Vec<u8>>>,
+    seconds: f64,
+}
+
+/// Run the cases of a study through a pipeline.
+pub fn run(
+    study: &Study,
+    pipeline: &dyn Pipeline,
+    opts: &RunOptions,
+) -> Result<RunReport, RunError> {
+    let started = Instant::now();
+    let cases = select_cases(study, opts.only.as_deref())?;
+    let cache = Cache::new(&opts.cache_dir);
+
+    // Plan and key every stage of every case.
+    let mut chains: Vec<Vec<(Stage, Result<Key, String>, Option<Key>, serde_json::Value)>> =
+        Vec::new();
+    let mut nodes: BTreeMap<(Stage, Key), Node> = BTreeMap::new();
+    for case in &cases {
+        let mut chain = Vec::new();
+        let mut upstream: Option<Key> = None;
+        let mut broken: Option<String> = None;
+        for plan in pipeline.plan(case) {
+            match plan {
+                StagePlan::NotComputable { stage, reason } => {
+                    let r = broken.clone().unwrap_or(reason);
+                    broken = Some(r.clone());
+                    chain.push((stage, Err(r), upstream, serde_json::Value::Null));
+                }
+                StagePlan::Run(p) => {
+                    if let Some(r) = &broken {
+                        chain.push((p.stage, Err(r.clone()), upstream, p.params.clone()));
+                        continue;
+                    }
+                    let mut files = Vec::new();
+                    for f in &p.files {
+                        files.push(std::fs::read(f).map_err(|source| RunError::InputFile {
+                            path: f.clone(),
+                            source,
+                        })?);
+                    }
+                    let key = stage_key(&KeyInputs {
+                        stage: p.stage.name(),
+                        salt: &p.salt,
+                        params: &p.params,
+                        upstream: upstream.as_slice(),
+                        files: &files,
+                    });
+                    chain.push((p.stage, Ok(key), upstream, p.params.clone()));
+                    nodes.entry((p.stage, key)).or_insert(Node {
+                        planned: p,
+                        upstream,
+                    });
+                    upstream = Some(key);
+                }
+            }
+        }
+        chains.push(chain);
+    }
+
+    let bar = if opts.quiet {
+        ProgressBar::with_draw_target(Some(nodes.len() as u64), ProgressDrawTarget::hidden())
+    } else {
+        ProgressBar::new(nodes.len() as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} stages  {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let warnings = Mutex::new(Vec::new());
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs.max(1))
+        .build()
+        .map_err(|e| RunError::Pool {
+            jobs: opts.jobs,
+            message: e.to_string(),
+        })?;
+
+    let mut done: BTreeMap<Key, Done> = BTreeMap::new();
+    let levels = [Stage::Geometry, Stage::Mesh, Stage::Solve];
+    for level in levels {
+        let todo: Vec<(&Key, &Node)> = nodes
+            .iter()
+            .filter(|((s, _), _)| *s == level)
+            .map(|((_, k), n)| (k, n))
+            .collect();
+        if todo.is_empty() {
+            continue;
+        }
+        bar.set_message(format!("{} ({} to do)", level.name(), todo.len()));
+        let results: Vec<(Key, Done)> = pool.install(|| {
+            todo.par_iter()
+                .map(|(key, node)| {
+                    let d = run_node(key, node, &done, &cache, pipeline, &warnings);
+                    bar.inc(1);
+                    (**key, d)
+                })
+                .collect()
+        });
+        done.extend(results);
+        // Payloads are only needed by the next level.
+        for d in done.values_mut() {
+            if let Some(meta) = &d.meta
+                && meta.stage != level.name()
+            {
+                d.payload = None;
+            }
+        }
+    }
+    bar.finish_and_clear();
+
+    let mut counted: std::collections::BTreeSet<Key> = std::collections::BTreeSet::new();
+    let results = cases
+        .into_iter()
+        .zip(chains)
+        .map(|(case, chain)| {
+            let stages = chain
+                .into_iter()
+                .map(|(stage, key, upstream, params)| match key {
+                    Err(reason) => StageRecord {
+                        stage,
+                        key: None,
+                        upstream,
+                        params,
+                        status: Status::NotComputable(reason),
+                        summary: serde_json::Value::Null,
+                        metrics: Metrics::new(),
+                        seconds: 0.0,
+                    },
+                    Ok(key) => {
+                        let d = done.get(&key).cloned().unwrap_or(Done {
+                            status: Status::Skipped,
+                            meta: None,
+                            payload: None,
+                            seconds: 0.0,
+                        });
+                        let first = counted.insert(key);
+                        StageRecord {
+                            stage,
+                            key: Some(key),
+                            upstream,
+                            params,
+                            status: d.status,
+                            summary: d
+                                .meta
+                                .as_ref()
+                                .map_or(serde_json::Value::Null, |m| m.summary.clone()),
+                            metrics: d.meta.map(|m| m.metrics).unwrap_or_default(),
+                            seconds: if first { d.seconds } else { 0.0 },
+                        }
+                    }
+                })
+                .collect();
+            CaseResult { case, stages }
+        })
+        .collect();
+    Ok(RunReport {
+        cases: results,
+        warnings: warnings.into_inner().unwrap_or_default(),
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+fn run_node(
+    key: &Key,
+    node: &Node,
+    done: &BTreeMap<Key, Done>,
+    cache: &Cache,
+    pipeline: &dyn Pipeline,
+    warnings: &Mutex<Vec<String>>,
+) -> Done {
+    let t0 = Instant::now();
+    let stage = node.planned.stage.name();
+    let warn = |w: String| {
+        if let Ok(mut v) = warnings.lock() {
+            v.push(w);
+        }
+    };
+    let upstream_payload = match node.upstream {
+        None => None,
+        Some(u) => match done.get(&u) {
+            Some(d) if d.status.ok() => d.payload.clone(),
+            _ => {
+                return Done {
+                    status: Status::Skipped,
+                    meta: None,
+                    payload: None,
+                    seconds: 0.0,
+                };
+            }
+        },
+    };
+    let mut recomputed = false;
+    match cache.get(stage, key) {
+        Lookup::Hit(entry) => {
+            return Done {
+                status: Status::Hit,
+                meta: Some(entry.meta),
+                payload: Some(std::sync::Arc::new(entry.payload)),
+                seconds: t0.elapsed().as_secs_f64(),
+            };
+        }
+        Lookup::Miss => {}
+        Lookup::Corrupt(reason) => {
+            warn(format!("warning: {reason}; recomputing"));
+            recomputed = true;
+        }
+    }
+    match pipeline.compute(
+        &node.planned,
+        upstream_payload.as_deref().map(|v| v.as_slice()),
+    ) {
+        Ok(product) => {
+            let entry = Entry {
+                key: *key,
+                meta: EntryMeta {
+                    stage: stage.to_string(),
+                    salt: node.planned.salt.clone(),
+                    summary: product.summary,
+                    metrics: product.metrics,
+                },
+                payload: product.payload,
+            };
+            if let Err(e) = cache.put(&entry) {
+                warn(format!("warning: could not store {stage} result: {e}"));
+            }
+            Done {
+                status: if recomputed {
+                    Status::Recomputed
+                } else {
+                    Status::Computed
+                },
+                meta: Some(entry.meta),
+                payload: Some(std::sync::Arc::new(entry.payload)),
+                seconds: t0.elapsed().as_secs_f64(),
+            }
+        }
+        Err(e) => Done {
+            status: Status::Failed(e.message),
+            meta: None,
+            payload: None,
+            seconds: t0.elapsed().as_secs_f64(),
+        },
+    }
+}
