@@ -20,7 +20,8 @@ struct StudyParser;
 /// A syntax error stops the parse; the returned diagnostic says where and
 /// what was expected there.
 pub fn parse(source: &str) -> Result<Document, Vec<Diagnostic>> {
-    let mut pairs = StudyParser::parse(Rule::file, source).map_err(|e| vec![syntax_error(e)])?;
+    let mut pairs =
+        StudyParser::parse(Rule::file, source).map_err(|e| vec![syntax_error(e, source)])?;
     let file = pairs.next().expect("the file rule always yields one pair");
     let mut items = Vec::new();
     for pair in file.into_inner() {
@@ -307,7 +308,7 @@ fn expr(pair: Pair<'_, Rule>) -> Expr {
 }
 
 /// Turn a pest error into a diagnostic that names what was expected in words.
-fn syntax_error(e: pest::error::Error<Rule>) -> Diagnostic {
+fn syntax_error(e: pest::error::Error<Rule>, source: &str) -> Diagnostic {
     use pest::error::{ErrorVariant, InputLocation};
     let (start, end) = match e.location {
         InputLocation::Pos(p) => (p, p + 1),
@@ -330,6 +331,12 @@ fn syntax_error(e: pest::error::Error<Rule>) -> Diagnostic {
         ErrorVariant::CustomError { message } => message.clone(),
     };
     let mut d = Diagnostic::new("syntax error", Span::new(start, end)).expected(expected.clone());
+    if let Some(line) = unclosed_brace_line(source, start) {
+        d.hint = Some(format!(
+            "the `{{` on line {line} is not closed: is a `}}` missing before this?"
+        ));
+        return d;
+    }
     d.hint = Some(if expected.contains("`}`") {
         "every `{` needs a matching `}`; fields are `name = value`, separated by commas or new lines".into()
     } else if expected.contains("a value") {
@@ -339,6 +346,44 @@ fn syntax_error(e: pest::error::Error<Rule>) -> Diagnostic {
             .into()
     });
     d
+}
+
+/// The line of the last `{` still open at byte `pos` (outside strings and comments).
+fn unclosed_brace_line(source: &str, pos: usize) -> Option<usize> {
+    let mut open: Vec<usize> = Vec::new();
+    let mut in_string = false;
+    let mut in_comment = false;
+    let bytes = source.as_bytes();
+    let mut i = 0;
+    while i < pos.min(bytes.len()) {
+        let c = bytes[i];
+        if in_comment {
+            in_comment = c != b'\n';
+        } else if in_string {
+            if c == b'\\' {
+                i += 1;
+            } else if c == b'"' {
+                in_string = false;
+            }
+        } else {
+            match c {
+                b'"' => in_string = true,
+                b'#' => in_comment = true,
+                b'/' if bytes.get(i + 1) == Some(&b'/') => in_comment = true,
+                b'{' => open.push(i),
+                b'}' => {
+                    open.pop();
+                }
+                _ => {}
+            }
+        }
+        i += 1;
+    }
+    let at = *open.last()?;
+    // Only blame the brace when the error is on a later line.
+    let line = source[..at].matches('\n').count() + 1;
+    let err_line = source[..pos.min(source.len())].matches('\n').count() + 1;
+    (err_line > line).then_some(line)
 }
 
 fn describe(rule: Rule) -> &'static str {

@@ -295,6 +295,9 @@ pub fn select_cases(study: &Study, only: Option<&str>) -> Result<Vec<Case>, RunE
     Ok(selected)
 }
 
+/// A keyed stage of a case: stage, key (or why not computable), upstream key, parameters.
+type ChainLink = (Stage, Result<Key, String>, Option<Key>, serde_json::Value);
+
 struct Node {
     planned: PlannedStage,
     upstream: Option<Key>,
@@ -320,8 +323,7 @@ pub fn run(
     let cache = Cache::new(&opts.cache_dir);
 
     // Plan and key every stage of every case.
-    let mut chains: Vec<Vec<(Stage, Result<Key, String>, Option<Key>, serde_json::Value)>> =
-        Vec::new();
+    let mut chains: Vec<Vec<ChainLink>> = Vec::new();
     let mut nodes: BTreeMap<(Stage, Key), Node> = BTreeMap::new();
     for case in &cases {
         let mut chain = Vec::new();

@@ -41,6 +41,9 @@ impl Checker {
         let mut sweeps = Vec::new();
         let mut outputs: Vec<Spanned<String>> = Vec::new();
         let mut claims = Vec::new();
+        // Names of blocks that failed to check, so references to them do not
+        // cascade into more errors.
+        let mut declared: BTreeSet<String> = BTreeSet::new();
 
         for item in &doc.items {
             match item {
@@ -77,8 +80,12 @@ impl Checker {
                         singletons.insert(spec.keyword, b.keyword.span);
                     }
                     let Some(entity) = self.block(b, spec) else {
+                        if let Some(n) = &b.name {
+                            declared.insert(n.node.clone());
+                        }
                         continue;
                     };
+
                     if spec.keyword == "study" {
                         study_block = Some((entity, b.span));
                     } else {
@@ -177,6 +184,7 @@ impl Checker {
             for key in ["cartilage", "bone"] {
                 if let Some(m) = s.text(key)
                     && !material_names.contains(&m)
+                    && !declared.contains(m)
                 {
                     let span = s.span;
                     self.err(
@@ -523,9 +531,10 @@ impl Checker {
                 let bw =
                     dim == Dimension::FORCE && q.unit.as_ref().is_some_and(|u| u.node == "%BW");
                 let (value, _) = self.quantity(q, dim, Some(1.0))?;
-                if bw {
+                if bw && value > 0.0 {
                     return Some((format!("{key}_bw"), Param::Number(value, Dimension::NONE)));
                 }
+
                 if !(value > 0.0 || (value >= 0.0 && may_be_zero(fs.name)))
                     && dim != Dimension::NONE
                 {
@@ -541,8 +550,7 @@ impl Checker {
             (FieldType::Integer, Value::Quantity(q)) => {
                 let (value, _) = self.quantity(q, Dimension::NONE, None)?;
                 if value.fract() != 0.0
-                    || value < 0.0
-                    || value > 1e9
+                    || !(0.0..=1e9).contains(&value)
                     || (value < 1.0 && fs.name != "seed")
                 {
                     self.err(
@@ -621,7 +629,7 @@ impl Checker {
                         .hint(format!(
                             "write for example `{} {}`",
                             q.number.text,
-                            want.example_units().split(',').next().unwrap_or("")
+                            want.display_unit().0
                         ))
                     } else {
                         Diagnostic::new(
@@ -801,11 +809,11 @@ impl Checker {
                     Some(ast::RangeDivision::Step(q)) => {
                         let (step, _) = self.quantity(q, dim, None)?;
                         let steps = (b - a) / step;
-                        if !(step != 0.0 && steps.is_finite() && steps >= 0.0 && steps <= 10_000.0)
+                        if !(step != 0.0 && steps.is_finite() && (0.0..=10_000.0).contains(&steps))
                         {
                             self.err(
                                 Diagnostic::new("bad range", v.span)
-                                    .expected(format!("the step must lead from {} to {}", label(&r.start), label(&r.end)))
+                                    .expected(format!("the step must lead from {} to {}", spaced(&r.start), spaced(&r.end)))
                                     .hint("use a step with the sign of (end - start), and at most 10000 steps"),
                             );
                             return None;
@@ -875,7 +883,7 @@ impl Checker {
         for (x, l) in &out {
             if !seen.insert(x.to_bits()) {
                 self.err(
-                    Diagnostic::new(format!("sweep value {l} appears twice"), v.span)
+                    Diagnostic::new(format!("sweep value `{l}` appears twice"), v.span)
                         .expected("each value once")
                         .hint("repeated values would make duplicate cases"),
                 );
@@ -1124,7 +1132,8 @@ impl Checker {
                 pattern,
                 span,
             } => {
-                let Some(spec) = measure::metric(&name.node) else {
+                let spec = measure::metric(&name.node);
+                if spec.is_none() {
                     self.err(
                         Diagnostic::new(format!("unknown metric `{}`", name.node), name.span)
                             .expected("expected a metric name")
@@ -1133,8 +1142,7 @@ impl Checker {
                                 measure::METRICS.iter().map(|m| m.name),
                             )),
                     );
-                    return None;
-                };
+                }
                 let mut covered: BTreeSet<&str> = BTreeSet::new();
                 let mut segs = Vec::new();
                 for seg in pattern {
@@ -1179,6 +1187,7 @@ impl Checker {
                         return None;
                     }
                 }
+                let spec = spec?;
                 Some((
                     ClaimExpr::Metric {
                         metric: spec.name.to_string(),
@@ -1216,8 +1225,8 @@ impl Checker {
                             da,
                         )
                     }
-                    ast::BinOp::Mul => (Op::Mul, da.mul(db)),
-                    ast::BinOp::Div => (Op::Div, da.div(db)),
+                    ast::BinOp::Mul => (Op::Mul, da.times(db)),
+                    ast::BinOp::Div => (Op::Div, da.per(db)),
                 };
                 Some((ClaimExpr::Binary(Box::new(a), op, Box::new(b)), dim))
             }
@@ -1230,6 +1239,14 @@ impl Checker {
                 .expected(format!("one {coll} per pattern"))
                 .hint("a pattern names one case, e.g. `ssm/walking`"),
         );
+    }
+}
+
+/// A quantity as written, with a space before its unit.
+fn spaced(q: &QuantityLit) -> String {
+    match &q.unit {
+        Some(u) => format!("{} {}", q.number.text, u.node),
+        None => q.number.text.clone(),
     }
 }
 

@@ -48,7 +48,7 @@ impl Dimension {
     }
 
     /// The dimension of a product.
-    pub fn mul(self, o: Dimension) -> Dimension {
+    pub fn times(self, o: Dimension) -> Dimension {
         Dimension::new(
             self.length + o.length,
             self.force + o.force,
@@ -57,7 +57,7 @@ impl Dimension {
     }
 
     /// The dimension of a quotient.
-    pub fn div(self, o: Dimension) -> Dimension {
+    pub fn per(self, o: Dimension) -> Dimension {
         Dimension::new(
             self.length - o.length,
             self.force - o.force,
@@ -279,9 +279,9 @@ mod tests {
 
     #[test]
     fn dimension_algebra() {
-        assert_eq!(Dimension::FORCE.div(Dimension::AREA), Dimension::PRESSURE);
+        assert_eq!(Dimension::FORCE.per(Dimension::AREA), Dimension::PRESSURE);
         assert_eq!(
-            Dimension::PRESSURE.div(Dimension::PRESSURE),
+            Dimension::PRESSURE.per(Dimension::PRESSURE),
             Dimension::NONE
         );
         assert_eq!(format_si(13.6e6, Dimension::PRESSURE), "13.6 MPa");

@@ -1,0 +1,110 @@
+//! Golden results of the bundled studies: every metric of every case,
+//! compared with `golden/<study>.json` within the tolerances stored in that
+//! file. Re-bless after an intended change with
+//! `ARTHRO_BLESS=1 cargo test --release --test golden` and review the diff.
+//!
+//! Tolerances: the geometry and mesh stages are deterministic, so on one
+//! platform they reproduce bit for bit; the relative tolerance of 1e-9 only
+//! absorbs last-digit differences of `sin`/`cos`/`sqrt` between platforms'
+//! maths libraries. Counts (elements, nodes) must match exactly.
+
+use arthro::runner::stages::StandardPipeline;
+use arthro::runner::{self, RunOptions};
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+const DEFAULT_RELATIVE: f64 = 1e-9;
+
+fn check_golden(study_file: &str) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let source = std::fs::read_to_string(root.join(study_file)).unwrap();
+    let study = arthro::study::check_source(&source).unwrap();
+    let cache = tempfile::tempdir().unwrap();
+    let report = runner::run(
+        &study,
+        &StandardPipeline,
+        &RunOptions {
+            jobs: 2,
+            only: None,
+            quiet: true,
+            cache_dir: cache.path().to_path_buf(),
+        },
+    )
+    .unwrap();
+    let mut cases = BTreeMap::new();
+    for c in &report.cases {
+        cases.insert(c.case.name.clone(), json!(c.metrics()));
+    }
+    let golden_path = root.join("golden").join(format!("{}.json", study.name));
+    if std::env::var("ARTHRO_BLESS").is_ok_and(|v| v == "1") {
+        let doc = json!({
+            "study": study_file,
+            "note": "Blessed with ARTHRO_BLESS=1 cargo test --release --test golden. Values in SI (m, m2, Pa, N).",
+            "tolerances": {"relative": DEFAULT_RELATIVE, "exact": ["elements", "nodes", "cartilage_elements"]},
+            "cases": cases,
+        });
+        std::fs::write(
+            &golden_path,
+            serde_json::to_string_pretty(&doc).unwrap() + "\n",
+        )
+        .unwrap();
+        eprintln!("blessed {}", golden_path.display());
+        return;
+    }
+    let golden: Value =
+        serde_json::from_str(&std::fs::read_to_string(&golden_path).unwrap_or_else(|e| {
+            panic!("{}: {e}; bless with ARTHRO_BLESS=1", golden_path.display())
+        }))
+        .unwrap();
+    let rel = golden["tolerances"]["relative"]
+        .as_f64()
+        .unwrap_or(DEFAULT_RELATIVE);
+    let exact: Vec<&str> = golden["tolerances"]["exact"]
+        .as_array()
+        .map(|a| a.iter().filter_map(Value::as_str).collect())
+        .unwrap_or_default();
+    let want = golden["cases"].as_object().expect("golden cases");
+    let mut problems = Vec::new();
+    let got_names: Vec<&String> = cases.keys().collect();
+    let want_names: Vec<&String> = want.keys().collect();
+    assert_eq!(
+        got_names, want_names,
+        "case names differ from the golden file"
+    );
+    for (name, metrics) in want {
+        let got = &cases[name];
+        for (metric, w) in metrics.as_object().unwrap() {
+            let w = w.as_f64().unwrap();
+            let Some(g) = got.get(metric).and_then(Value::as_f64) else {
+                problems.push(format!("{name}: {metric} missing"));
+                continue;
+            };
+            let ok = if exact.contains(&metric.as_str()) {
+                g == w
+            } else {
+                (g - w).abs() <= rel * w.abs().max(1e-12)
+            };
+            if !ok {
+                problems.push(format!("{name}: {metric} = {g}, golden {w}"));
+            }
+        }
+        for metric in got.as_object().unwrap().keys() {
+            if !metrics.as_object().unwrap().contains_key(metric) {
+                problems.push(format!(
+                    "{name}: new metric {metric} not in the golden file"
+                ));
+            }
+        }
+    }
+    assert!(
+        problems.is_empty(),
+        "golden mismatches (re-bless if intended):\n{}",
+        problems.join("\n")
+    );
+}
+
+#[test]
+fn anderson2010_hip_golden() {
+    check_golden("studies/anderson2010_hip.study");
+}

@@ -1,0 +1,142 @@
+//! Broken studies give clear errors: file, line, column, a caret under the
+//! span, what was expected and a hint, several at once where possible.
+//! Each case mutates one valid study and compares the exact text a user sees.
+
+use arthro::language::diagnostic::render_all;
+use arthro::study::check_source;
+
+const VALID: &str = "study demo { title = \"x\" }\nmaterial cart = neo_hookean { G = 13.6 MPa, incompressible }\nmaterial bone = elastic { E = 17 GPa, nu = 0.29 }\nspecimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N }\nvariant ssm = subject_specific\nload walking = walking { magnitude = 238 %BW, direction = (0, 0, 1) }\n";
+
+enum Mutation {
+    Replace(&'static str, &'static str),
+    Append(&'static str),
+}
+
+const CASES: &[(&str, Mutation, &str)] = &[
+    (
+        "unclosed_brace",
+        Mutation::Replace(
+            "G = 13.6 MPa, incompressible }",
+            "G = 13.6 MPa, incompressible",
+        ),
+        "error: syntax error\n --> unclosed_brace.study:3:25\n  |\n3 | material bone = elastic { E = 17 GPa, nu = 0.29 }\n  |                         ^ expected a name\n  = hint: the `{` on line 2 is not closed: is a `}` missing before this?\n\n1 error in unclosed_brace.study\n",
+    ),
+    (
+        "unknown_material_kind",
+        Mutation::Replace("neo_hookean", "neo_hookan"),
+        "error: unknown material kind `neo_hookan`\n --> unknown_material_kind.study:2:17\n  |\n2 | material cart = neo_hookan { G = 13.6 MPa, incompressible }\n  |                 ^^^^^^^^^^ expected one of: neo_hookean, elastic, rigid\n  = hint: did you mean `neo_hookean`?\n\n1 error in unknown_material_kind.study\n",
+    ),
+    (
+        "wrong_unit",
+        Mutation::Replace("E = 17 GPa", "E = 17 mm"),
+        "error: wrong unit: `mm` is a length, expected a pressure\n --> wrong_unit.study:3:34\n  |\n3 | material bone = elastic { E = 17 mm, nu = 0.29 }\n  |                                  ^^ expected one of: Pa, kPa, MPa, GPa\n  = hint: a pressure is measured in Pa, kPa, MPa, GPa\n\n1 error in wrong_unit.study\n",
+    ),
+    (
+        "missing_field",
+        Mutation::Replace("G = 13.6 MPa, ", ""),
+        "error: missing field `G` in material `cart`\n --> missing_field.study:2:10\n  |\n2 | material cart = neo_hookean { incompressible }\n  |          ^^^^ `G` is required: a pressure (Pa, kPa, MPa, GPa)\n  = hint: add `G = ...` to the block\n\n1 error in missing_field.study\n",
+    ),
+    (
+        "duplicate_name",
+        Mutation::Append("variant ssm = sphere\n"),
+        "error: duplicate variant name `ssm`\n --> duplicate_name.study:7:9\n  |\n7 | variant ssm = sphere\n  |         ^^^ each variant needs its own name\n  = hint: rename one of them\n\n1 error in duplicate_name.study\n",
+    ),
+    (
+        "bad_range",
+        Mutation::Append("sweep material.cart.G = 20 MPa .. 10 MPa step 5 MPa\n"),
+        "error: bad range\n --> bad_range.study:7:25\n  |\n7 | sweep material.cart.G = 20 MPa .. 10 MPa step 5 MPa\n  |                         ^^^^^^^^^^^^^^^^^^^^^^^^^^^ the step must lead from 20 MPa to 10 MPa\n  = hint: use a step with the sign of (end - start), and at most 10000 steps\n\n1 error in bad_range.study\n",
+    ),
+    (
+        "unknown_material_reference",
+        Mutation::Replace("cartilage = cart,", "cartilage = cartt,"),
+        "error: unknown material `cartt`\n --> unknown_material_reference.study:4:10\n  |\n4 | specimen hip = synthetic_hip { cartilage = cartt, bone = bone, body_weight = 836 N }\n  |          ^^^ `cartilage` must name a material defined in the study\n  = hint: did you mean `cart`?\n\n1 error in unknown_material_reference.study\n",
+    ),
+    (
+        "unknown_unit",
+        Mutation::Replace("E = 17 GPa", "E = 17 MPaa"),
+        "error: unknown unit `MPaa`\n --> unknown_unit.study:3:34\n  |\n3 | material bone = elastic { E = 17 MPaa, nu = 0.29 }\n  |                                  ^^^^ expected a pressure: Pa, kPa, MPa, GPa\n  = hint: did you mean `MPa`?\n\n1 error in unknown_unit.study\n",
+    ),
+    (
+        "claim_dimension_mismatch",
+        Mutation::Append(
+            "claim c { check peak_pressure[ssm/walking] / peak_pressure[ssm/walking] in [1.5 MPa, 2.5 MPa] }\n",
+        ),
+        "error: dimension mismatch: a pure number compared with a pressure\n --> claim_dimension_mismatch.study:7:11\n  |\n7 | claim c { check peak_pressure[ssm/walking] / peak_pressure[ssm/walking] in [1.5 MPa, 2.5 MPa] }\n  |           ^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^ both sides of a comparison need the same dimension\n  = hint: a ratio of two metrics is a pure number; a band for it needs no unit\n\n1 error in claim_dimension_mismatch.study\n",
+    ),
+    (
+        "vector_components",
+        Mutation::Replace("direction = (0, 0, 1)", "direction = (0, 1)"),
+        "error: `direction` needs 3 components\n --> vector_components.study:6:59\n  |\n6 | load walking = walking { magnitude = 238 %BW, direction = (0, 1) }\n  |                                                           ^^^^^^ expected (x, y, z); found 2 components\n  = hint: vectors are written `(x, y, z)` with one unit after the parenthesis\n\n1 error in vector_components.study\n",
+    ),
+    (
+        "unknown_keyword",
+        Mutation::Append("outptu peak_pressure\n"),
+        "error: unknown block `outptu`\n --> unknown_keyword.study:7:1\n  |\n7 | outptu peak_pressure\n  | ^^^^^^ expected one of: study, specimen, material, variant, load, mesh, solver, sweep, output, claim\n  = hint: did you mean `output`?\n\n1 error in unknown_keyword.study\n",
+    ),
+    (
+        "claim_names",
+        Mutation::Append("claim c { check peak_presure[ssm/walkin] > 1 MPa }\n"),
+        "error: unknown metric `peak_presure`\n --> claim_names.study:7:17\n  |\n7 | claim c { check peak_presure[ssm/walkin] > 1 MPa }\n  |                 ^^^^^^^^^^^^ expected a metric name\n  = hint: did you mean `peak_pressure`?\n\nerror: unknown name `walkin` in case pattern\n --> claim_names.study:7:34\n  |\n7 | claim c { check peak_presure[ssm/walkin] > 1 MPa }\n  |                                  ^^^^^^ expected a specimen, variant or load name, or a claim variable\n  = hint: did you mean `walking`?\n\n2 errors in claim_names.study\n",
+    ),
+    (
+        "missing_unit",
+        Mutation::Replace("G = 13.6 MPa", "G = 13.6"),
+        "error: missing unit: expected a pressure\n --> missing_unit.study:2:35\n  |\n2 | material cart = neo_hookean { G = 13.6, incompressible }\n  |                                   ^^^^ expected a unit: Pa, kPa, MPa, GPa\n  = hint: write for example `13.6 MPa`\n\n1 error in missing_unit.study\n",
+    ),
+    (
+        "several_errors_at_once",
+        Mutation::Append(
+            "load run = walking { magnitude = -238 %BW, direction = (0, 0, 1) }\nmesh { cartilage_layers = 2.5 }\nsweep mesh.element_size = [1 mm, 1 mm]\n",
+        ),
+        "error: `magnitude` must be positive\n --> several_errors_at_once.study:7:34\n  |\n7 | load run = walking { magnitude = -238 %BW, direction = (0, 0, 1) }\n  |                                  ^^^^^^^^ expected a force greater than zero\n  = hint: lengths, forces and moduli are magnitudes\n\nerror: `cartilage_layers` must be a whole number\n --> several_errors_at_once.study:8:27\n  |\n8 | mesh { cartilage_layers = 2.5 }\n  |                           ^^^ expected 1, 2, 3, ...\n  = hint: counts and seeds have no fractional part\n\nerror: sweep value `1mm` appears twice\n --> several_errors_at_once.study:9:27\n  |\n9 | sweep mesh.element_size = [1 mm, 1 mm]\n  |                           ^^^^^^^^^^^^ each value once\n  = hint: repeated values would make duplicate cases\n\n3 errors in several_errors_at_once.study\n",
+    ),
+];
+
+#[test]
+fn the_valid_study_checks() {
+    let s = check_source(VALID).expect("valid");
+    assert_eq!(s.name, "demo");
+}
+
+#[test]
+fn broken_studies_give_exact_errors() {
+    let mut failures = Vec::new();
+    for (name, mutation, expected) in CASES {
+        let source = match mutation {
+            Mutation::Replace(from, to) => {
+                assert!(VALID.contains(from), "{name}: mutation does not apply");
+                VALID.replacen(from, to, 1)
+            }
+            Mutation::Append(text) => format!("{VALID}{text}"),
+        };
+        let diags = check_source(&source).expect_err(name);
+        let text = render_all(&diags, &format!("{name}.study"), &source);
+        if text != *expected {
+            failures.push(format!("--- {name}: expected\n{expected}\n--- got\n{text}"));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn check_command_exits_non_zero_and_prints_to_stderr() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.study");
+    std::fs::write(&path, VALID.replacen("E = 17 GPa", "E = 17 mm", 1)).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_arthro"))
+        .arg("check")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.study:3:34"), "{err}");
+    let ok = dir.path().join("ok.study");
+    std::fs::write(&ok, VALID).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_arthro"))
+        .arg("check")
+        .arg(&ok)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+}
