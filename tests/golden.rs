@@ -6,7 +6,8 @@
 //! Tolerances: the geometry and mesh stages are deterministic, so on one
 //! platform they reproduce bit for bit; the relative tolerance of 1e-9 only
 //! absorbs last-digit differences of `sin`/`cos`/`sqrt` between platforms'
-//! maths libraries. Counts (elements, nodes) must match exactly.
+//! maths libraries, with an absolute floor of 1e-12 (SI) for values that are
+//! zero up to round-off. Counts (elements, nodes) must match exactly.
 
 use arthro::runner::stages::StandardPipeline;
 use arthro::runner::{self, RunOptions};
@@ -15,6 +16,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 const DEFAULT_RELATIVE: f64 = 1e-9;
+/// Absolute floor in SI units (1e-12 m = 1 pm for lengths) so values that
+/// are zero up to round-off (a conchoid's b on a sphere) compare sanely.
+const DEFAULT_ABSOLUTE: f64 = 1e-12;
 
 fn check_golden(study_file: &str) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -41,7 +45,7 @@ fn check_golden(study_file: &str) {
         let doc = json!({
             "study": study_file,
             "note": "Blessed with ARTHRO_BLESS=1 cargo test --release --test golden. Values in SI (m, m2, Pa, N).",
-            "tolerances": {"relative": DEFAULT_RELATIVE, "exact": ["elements", "nodes", "cartilage_elements"]},
+            "tolerances": {"relative": DEFAULT_RELATIVE, "absolute": DEFAULT_ABSOLUTE, "exact": ["elements", "nodes", "cartilage_elements"]},
             "cases": cases,
         });
         std::fs::write(
@@ -60,6 +64,9 @@ fn check_golden(study_file: &str) {
     let rel = golden["tolerances"]["relative"]
         .as_f64()
         .unwrap_or(DEFAULT_RELATIVE);
+    let abs = golden["tolerances"]["absolute"]
+        .as_f64()
+        .unwrap_or(DEFAULT_ABSOLUTE);
     let exact: Vec<&str> = golden["tolerances"]["exact"]
         .as_array()
         .map(|a| a.iter().filter_map(Value::as_str).collect())
@@ -83,7 +90,7 @@ fn check_golden(study_file: &str) {
             let ok = if exact.contains(&metric.as_str()) {
                 g == w
             } else {
-                (g - w).abs() <= rel * w.abs().max(1e-12)
+                (g - w).abs() <= rel * w.abs() + abs
             };
             if !ok {
                 problems.push(format!("{name}: {metric} = {g}, golden {w}"));

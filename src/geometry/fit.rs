@@ -22,6 +22,7 @@
 //!
 //! All quantities are in millimetres; everything is deterministic.
 
+use crate::geometry::strictly_positive;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -126,8 +127,9 @@ fn solve_small(mut a: [[f64; 4]; 4], mut b: [f64; 4], n: usize) -> Option<[f64; 
         b.swap(col, piv);
         for row in col + 1..n {
             let f = a[row][col] / a[col][col];
-            for k in col..n {
-                a[row][k] -= f * a[col][k];
+            let pivot_row = a[col];
+            for (x, p) in a[row].iter_mut().zip(pivot_row.iter()).take(n).skip(col) {
+                *x -= f * p;
             }
             b[row] -= f * b[col];
         }
@@ -171,10 +173,7 @@ where
             for (i, row) in a.iter_mut().enumerate().take(n) {
                 row[i] += lambda * cur.jtj[i][i].max(1e-12);
             }
-            let mut rhs = [0.0; 4];
-            for i in 0..n {
-                rhs[i] = -cur.jtr[i];
-            }
+            let rhs = cur.jtr.map(|v| -v);
             let Some(dx) = solve_small(a, rhs, n) else {
                 lambda *= 10.0;
                 continue;
@@ -418,7 +417,7 @@ impl Meridian {
     fn normal(&self, x: &[f64; 4], with_offset: bool) -> Option<Normal> {
         let (a, b) = (x[0], x[1]);
         let s = if with_offset { x[2] } else { 0.0 };
-        if !(a > 0.0) || b.abs() >= 0.9 * a {
+        if !strictly_positive(a) || b.abs() >= 0.9 * a {
             return None;
         }
         let mut nrm = Normal {

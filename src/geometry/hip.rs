@@ -161,20 +161,20 @@ impl Default for HipParams {
     fn default() -> Self {
         Self {
             seed: 4,
-            femoral_articular_radius: 26.257270,
+            femoral_articular_radius: 26.257269,
             femoral_thickness: 1.28,
-            acetabular_thickness: 1.312039,
+            acetabular_thickness: 1.310619,
             min_thickness: 0.35,
             articular_irregularity: 0.05,
             femoral_thickness_variation: 0.154629,
             femoral_conchoid_amplitude: 0.060549,
-            acetabular_thickness_variation: 0.558567,
+            acetabular_thickness_variation: 0.551620,
             sh_min_degree: 2,
             sh_max_degree: 8,
             sh_decay: 1.0,
             incongruity: 0.25,
             incongruity_variation: 0.5,
-            contact_polar_deg: 20.0,
+            contact_polar_deg: 40.0,
             contact_azimuth_deg: 0.0,
             neck_shaft_angle_deg: 130.0,
             femoral_anteversion_deg: 15.0,
@@ -330,11 +330,18 @@ impl HipParams {
             120.0,
             "must be in [0, 120]",
         )?;
-        if self.fossa_eccentricity_deg.abs() >= self.fossa_deg.max(1e-9) && self.fossa_deg > 0.0 {
+        in_range(
+            "fossa_eccentricity_deg",
+            self.fossa_eccentricity_deg,
+            -60.0,
+            60.0,
+            "must be in [-60, 60]",
+        )?;
+        if self.fossa_deg - self.fossa_eccentricity_deg.abs() < 1.0 {
             return Err(GeometryError::InvalidParameter {
                 name: "fossa_eccentricity_deg",
                 value: self.fossa_eccentricity_deg,
-                reason: "|eccentricity| must be < fossa_deg",
+                reason: "fossa_deg − |eccentricity| must be ≥ 1° (the fossa is a hole)",
             });
         }
         if self.fossa_deg + self.fossa_eccentricity_deg.abs() + 5.0 > self.rim_deg {
@@ -733,6 +740,23 @@ pub fn fit_hip(g: &HipGeometry) -> Result<HipFits, GeometryError> {
 /// Synthesise the subject-specific hip (Variant::SubjectSpecific) and fit
 /// its bone–cartilage interfaces.
 pub fn synthesize(p: &HipParams) -> Result<HipGeometry, GeometryError> {
+    let mut g = synthesize_unfitted(p)?;
+    g.fits = fit_hip(&g)?;
+    Ok(g)
+}
+
+/// Rebuild the subject-specific hip with fits computed earlier by
+/// [`synthesize`] for the same parameters (the fits are the expensive part;
+/// the mesh stage reuses the geometry stage's). The caller guarantees that
+/// `fits` belong to `p`; the runner does so by keying both on `p`.
+pub fn synthesize_with_fits(p: &HipParams, fits: HipFits) -> Result<HipGeometry, GeometryError> {
+    let mut g = synthesize_unfitted(p)?;
+    g.fits = fits;
+    Ok(g)
+}
+
+/// The surfaces of the subject-specific hip, with placeholder (zero) fits.
+fn synthesize_unfitted(p: &HipParams) -> Result<HipGeometry, GeometryError> {
     p.validate()?;
     let frame = AnatomicalFrame::from_params(p);
     let fields = Arc::new(SsmFields::new(p, &frame));
@@ -756,7 +780,7 @@ pub fn synthesize(p: &HipParams) -> Result<HipGeometry, GeometryError> {
         fit_error: 0.0,
         sphere: dummy_sphere,
     };
-    let mut g = HipGeometry {
+    Ok(HipGeometry {
         params: p.clone(),
         variant: Variant::SubjectSpecific,
         frame,
@@ -785,9 +809,7 @@ pub fn synthesize(p: &HipParams) -> Result<HipGeometry, GeometryError> {
         },
         constant_thickness: None,
         fields,
-    };
-    g.fits = fit_hip(&g)?;
-    Ok(g)
+    })
 }
 
 /// Calibration targets (Table 2 of Anderson et al. 2010, mm).
@@ -937,17 +959,60 @@ mod tests {
 
     #[test]
     fn bad_params_are_errors() {
-        let mut p = HipParams::default();
-        p.femoral_thickness = -1.0;
+        let d = HipParams::default;
+        let p = HipParams {
+            femoral_thickness: -1.0,
+            ..d()
+        };
         assert!(matches!(
             synthesize(&p),
             Err(GeometryError::InvalidParameter { .. })
         ));
-        let mut p = HipParams::default();
-        p.fossa_deg = 84.0;
-        assert!(p.validate().is_err());
-        let mut p = HipParams::default();
-        p.femoral_articular_radius = f64::NAN;
-        assert!(p.validate().is_err());
+        assert!(
+            HipParams {
+                fossa_deg: 84.0,
+                ..d()
+            }
+            .validate()
+            .is_err()
+        );
+        let nan = HipParams {
+            femoral_articular_radius: f64::NAN,
+            ..d()
+        };
+        assert!(nan.validate().is_err());
+        assert!(
+            HipParams {
+                fit_samples: 10,
+                ..d()
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            HipParams {
+                sh_max_degree: 1,
+                ..d()
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            HipParams {
+                femoral_cortical_thickness: 0.0,
+                ..d()
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            HipParams {
+                incongruity: -0.1,
+                ..d()
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(d().validate().is_ok());
     }
 }

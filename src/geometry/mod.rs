@@ -4,6 +4,26 @@
 //!
 //! **Units: millimetres** for every length (radii, thicknesses, coordinates),
 //! degrees only where a field name says `_deg`.
+//!
+//! Pipeline (geometry → mesh):
+//!
+//! ```
+//! use arthro::geometry::hip::{HipParams, synthesize};
+//! use arthro::geometry::variant::{Variant, apply_variant, geometry_stats};
+//! use arthro::mesh::{MeshParams, mesh_hip, quality::check_quality, vtu::write_vtu};
+//!
+//! let ssm = synthesize(&HipParams::default())?; // subject-specific hip + Table 2 fits
+//! assert!((ssm.fits.femur_sphere.radius - 25.055).abs() < 0.25);
+//! let model4 = apply_variant(&ssm, Variant::Sphere, None)?; // t from Eq. 1
+//! let stats = geometry_stats(&model4);
+//! assert!((stats.femoral.mean - 1.284).abs() < 0.02);
+//! let mesh = mesh_hip(&model4, &MeshParams::coarse())?;
+//! let q = check_quality(&mesh)?; // errors on any Jacobian ≤ 0
+//! assert_eq!(q.n_elements, mesh.elements.len());
+//! let mut vtu = Vec::new();
+//! write_vtu(&mut vtu, &mesh, &[], &[])?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod fit;
 pub mod hip;
@@ -12,3 +32,8 @@ pub mod rng;
 pub mod sh;
 pub mod surface;
 pub mod variant;
+
+/// `x > 0` and not NaN (a NaN-safe positivity test used in validation).
+pub(crate) fn strictly_positive(x: f64) -> bool {
+    x > 0.0
+}

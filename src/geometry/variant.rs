@@ -18,6 +18,7 @@
 //! the midpoint of the femoral and acetabular sphere-fit centres, so both
 //! articular spheres coincide (perfect congruence, documented choice).
 
+use crate::geometry::strictly_positive;
 use serde::{Deserialize, Serialize};
 
 use super::hip::{GeometryError, HipFits, HipGeometry};
@@ -97,7 +98,7 @@ pub fn apply_variant(
         Some(t) => t,
         None => eq1_thickness(&ssm.fits),
     };
-    if !(t > 0.0) {
+    if !strictly_positive(t) {
         return Err(GeometryError::NonPositiveThickness {
             layer: "Eq. 1 constant",
             min: t,
@@ -137,6 +138,12 @@ pub fn apply_variant(
         }
         Variant::Sphere => {
             let (fs, as_) = (&f.femur_sphere, &f.acetabulum_sphere);
+            if as_.radius - t <= 0.0 {
+                return Err(GeometryError::NonPositiveThickness {
+                    layer: "acetabular sphere articular radius",
+                    min: as_.radius - t,
+                });
+            }
             g.femoral_bone = Surface::Sphere {
                 centre: fs.centre,
                 radius: fs.radius,
@@ -177,16 +184,30 @@ pub fn apply_variant(
         }
     }
     let st = geometry_stats(&g);
-    if !(st.femoral.min > 0.0) {
+    if !strictly_positive(st.femoral.min) {
         return Err(GeometryError::NonPositiveThickness {
             layer: "femoral",
             min: st.femoral.min,
         });
     }
-    if !(st.acetabular.min > 0.0) {
+    if !strictly_positive(st.acetabular.min) {
         return Err(GeometryError::NonPositiveThickness {
             layer: "acetabular",
             min: st.acetabular.min,
+        });
+    }
+    // The acetabular articular surface must stay outside the femoral bone
+    // (an overlap of the two articular surfaces is allowed and reported as a
+    // negative gap; crossing the opposite bone is not).
+    let crossing = g
+        .acetabular_directions()
+        .iter()
+        .map(|u| g.acetabular_articular.radius(*u) - g.femoral_bone.radius(*u))
+        .fold(f64::INFINITY, f64::min);
+    if !strictly_positive(crossing) {
+        return Err(GeometryError::NonPositiveThickness {
+            layer: "joint (acetabular articular surface inside femoral bone)",
+            min: crossing,
         });
     }
     Ok(g)

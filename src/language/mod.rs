@@ -20,8 +20,11 @@ struct StudyParser;
 /// A syntax error stops the parse; the returned diagnostic says where and
 /// what was expected there.
 pub fn parse(source: &str) -> Result<Document, Vec<Diagnostic>> {
-    let mut pairs =
-        StudyParser::parse(Rule::file, source).map_err(|e| vec![syntax_error(e, source)])?;
+    let mut pairs = match StudyParser::parse(Rule::file, source) {
+        Ok(p) => p,
+        Err(e) => return Err(recover(source, syntax_error(e, source))),
+    };
+
     let file = pairs.next().expect("the file rule always yields one pair");
     let mut items = Vec::new();
     for pair in file.into_inner() {
@@ -307,6 +310,93 @@ fn expr(pair: Pair<'_, Rule>) -> Expr {
     }
 }
 
+/// After a syntax error, blank out the item it is in and parse the rest
+/// again, so one run reports the syntax errors of several items.
+fn recover(source: &str, first: Diagnostic) -> Vec<Diagnostic> {
+    let mut errors = vec![first];
+    let mut text = source.to_string();
+    // An unclosed brace swallows everything after it: more errors would be noise.
+    let cascades = |d: &Diagnostic| {
+        d.hint
+            .as_deref()
+            .is_some_and(|h| h.contains("is not closed"))
+    };
+    while errors.len() < 10 && !errors.last().is_some_and(cascades) {
+        let at = errors.last().map_or(0, |d| d.span.start).min(text.len());
+        let start = item_start(&text, at);
+        let end = next_item_start(&text, at).unwrap_or(text.len());
+        if end <= start {
+            break;
+        }
+        // Keep byte offsets (and so lines and columns) of everything else.
+        let blank: String = text[start..end]
+            .chars()
+            .flat_map(|c| {
+                let (ch, n) = if c == '\n' {
+                    ('\n', 1)
+                } else {
+                    (' ', c.len_utf8())
+                };
+                std::iter::repeat_n(ch, n)
+            })
+            .collect();
+
+        text.replace_range(start..end, &blank);
+        match StudyParser::parse(Rule::file, &text) {
+            Ok(_) => break,
+            Err(e) => {
+                let d = syntax_error(e, &text);
+                if d.span.start < end || cascades(&d) {
+                    break;
+                }
+                errors.push(d);
+            }
+        }
+    }
+    errors
+}
+
+/// Keywords that start a top-level item at the beginning of a line.
+const ITEM_KEYWORDS: &[&str] = &[
+    "study", "specimen", "material", "variant", "load", "mesh", "solver", "sweep", "output",
+    "claim",
+];
+
+fn starts_item(line: &str) -> bool {
+    ITEM_KEYWORDS.iter().any(|k| {
+        line.strip_prefix(k)
+            .is_some_and(|rest| rest.is_empty() || rest.starts_with([' ', '\t', '{', '\r']))
+    })
+}
+
+/// The start of the line that begins the item containing byte `at`.
+fn item_start(text: &str, at: usize) -> usize {
+    let mut start = 0;
+    let mut offset = 0;
+    for line in text.split_inclusive('\n') {
+        if offset > at {
+            break;
+        }
+        if starts_item(line) {
+            start = offset;
+        }
+        offset += line.len();
+    }
+    start
+}
+
+/// The start of the first line after byte `at` that begins an item.
+fn next_item_start(text: &str, at: usize) -> Option<usize> {
+    let mut offset = 0;
+    for line in text.split_inclusive('\n') {
+        if offset > at && starts_item(line) {
+            return Some(offset);
+        }
+        offset += line.len();
+    }
+    None
+}
+
 /// Turn a pest error into a diagnostic that names what was expected in words.
 fn syntax_error(e: pest::error::Error<Rule>, source: &str) -> Diagnostic {
     use pest::error::{ErrorVariant, InputLocation};
@@ -515,5 +605,19 @@ mod tests {
             "{:?}",
             err[0]
         );
+    }
+}
+
+#[cfg(test)]
+mod recovery_tests {
+    use super::*;
+
+    #[test]
+    fn several_syntax_errors_in_one_run() {
+        let src = "study s {}\nmaterial a = elastic { E = }\nvariant v = sphere\nload l = walking { force = (1, 2, 3 }\nmesh { element_size = 1 mm }\n";
+        let errs = parse(src).unwrap_err();
+        assert_eq!(errs.len(), 2, "{errs:?}");
+        assert_eq!(diagnostic::line_col(src, errs[0].span.start).0, 2);
+        assert_eq!(diagnostic::line_col(src, errs[1].span.start).0, 4);
     }
 }

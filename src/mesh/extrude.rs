@@ -1,12 +1,14 @@
-//! Extrusion of a parameter-domain quad mesh between stacked radial surfaces
-//! (the last mesher stage): each 2-D node is mapped to a direction by a
-//! [`SphereChart`], and hex8 layers are placed along that ray between
-//! consecutive surfaces `r_0(u) < r_1(u) < …`, with linear spacing inside
-//! each segment. Nodes on shared surfaces are shared (bonded interfaces).
+//! Extrusion of a parameter-domain quad mesh between stacked surfaces (the
+//! last mesher stage): each 2-D node is mapped to a ray by a [`Chart`], and
+//! hex8 layers are placed along that ray between consecutive surfaces given
+//! as distances along the ray `s_0(ray) < s_1(ray) < …`, with linear spacing
+//! inside each segment. Nodes on shared surfaces are shared (bonded
+//! interfaces).
 
-use super::chart::SphereChart;
+use super::chart::{Chart, Ray};
 use super::quad::QuadMesh2;
 use super::{HexMesh, MeshError};
+use crate::geometry::strictly_positive;
 
 /// One segment of an extrusion stack.
 pub struct Segment {
@@ -28,16 +30,16 @@ pub struct Extruded {
     pub layer_elements: Vec<Vec<usize>>,
 }
 
-/// Extrude `quads` (mapped through `chart`) between `surfaces` (radii along
-/// rays from the origin; `surfaces.len() == segments.len() + 1`), appending
+/// Extrude `quads` (mapped through `chart`) between `surfaces` (distances
+/// along the rays; `surfaces.len() == segments.len() + 1`), appending
 /// nodes and elements to `mesh`. Element nodes: bottom face = the CCW quad on
 /// the inner level, top face = the same quad on the outer level (positive
 /// Jacobian). Errors if a segment has non-positive thickness at some node.
 pub fn extrude(
     mesh: &mut HexMesh,
     quads: &QuadMesh2,
-    chart: &SphereChart,
-    surfaces: &[&dyn Fn([f64; 3]) -> f64],
+    chart: &dyn Chart,
+    surfaces: &[&dyn Fn(&Ray) -> f64],
     segments: &[Segment],
     names: &[&'static str],
 ) -> Result<Extruded, MeshError> {
@@ -50,15 +52,15 @@ pub fn extrude(
             reason: "need one more surface than segments, a name per segment and ≥ 1 layer each",
         });
     }
-    let dirs: Vec<[f64; 3]> = quads.points.iter().map(|x| chart.direction(*x)).collect();
+    let rays: Vec<Ray> = quads.points.iter().map(|x| chart.ray(*x)).collect();
     let radii: Vec<Vec<f64>> = surfaces
         .iter()
-        .map(|s| dirs.iter().map(|u| s(*u)).collect())
+        .map(|s| rays.iter().map(s).collect())
         .collect();
     for (k, seg) in names.iter().enumerate() {
-        for j in 0..dirs.len() {
-            let t = radii[k + 1][j] - radii[k][j];
-            if !(t > 0.0) {
+        for (lo, hi) in radii[k].iter().zip(&radii[k + 1]) {
+            let t = hi - lo;
+            if !strictly_positive(t) {
                 return Err(MeshError::NonPositiveThickness {
                     part: seg.to_string(),
                     thickness: t,
@@ -72,12 +74,12 @@ pub fn extrude(
         let first = if k == 0 { 0 } else { 1 };
         for l in first..=seg.layers {
             let s = l as f64 / seg.layers as f64;
-            let ids: Vec<usize> = dirs
+            let ids: Vec<usize> = rays
                 .iter()
                 .enumerate()
-                .map(|(j, u)| {
+                .map(|(j, ray)| {
                     let r = (1.0 - s) * radii[k][j] + s * radii[k + 1][j];
-                    mesh.nodes.push([r * u[0], r * u[1], r * u[2]]);
+                    mesh.nodes.push(ray.at(r));
                     mesh.nodes.len() - 1
                 })
                 .collect();
@@ -107,4 +109,97 @@ pub fn extrude(
         surface_level,
         layer_elements,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::chart::PlaneChart;
+    use crate::mesh::quality::{check_quality, element_volume};
+    use crate::mesh::{Part, PartKind};
+    use std::f64::consts::PI;
+
+    /// Knee-style use: an O-grid ring around a round hole on a plane,
+    /// extruded through two layers of different thickness.
+    #[test]
+    fn ring_around_a_hole_on_a_plane() {
+        let (ri, ro, n_phi) = (5.0, 12.0, 48);
+        let q = QuadMesh2::annulus_sector(|_| ri, |_| ro, 0.0, 2.0 * PI, 6, n_phi).unwrap();
+        let chart = PlaneChart::new([0.0, 0.0, 10.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]);
+        let mut mesh = HexMesh::with_parts(vec![
+            Part {
+                name: "bone".into(),
+                kind: PartKind::Bone,
+                rigid: false,
+            },
+            Part {
+                name: "cartilage".into(),
+                kind: PartKind::Cartilage,
+                rigid: false,
+            },
+        ]);
+        let s0 = |_: &Ray| 0.0;
+        let s1 = |_: &Ray| 3.0;
+        let s2 = |r: &Ray| 3.0 + 2.0 + 0.01 * r.param[0];
+        let e = extrude(
+            &mut mesh,
+            &q,
+            &chart,
+            &[&s0, &s1, &s2],
+            &[
+                Segment { layers: 2, part: 0 },
+                Segment { layers: 4, part: 1 },
+            ],
+            &["bone", "cartilage"],
+        )
+        .unwrap();
+        assert_eq!(mesh.elements.len(), 6 * n_phi * 6);
+        assert_eq!(e.levels.len(), 7);
+        assert_eq!(e.surface_level, vec![0, 2, 6]);
+        assert_eq!(mesh.nodes.len(), 7 * 7 * n_phi);
+        check_quality(&mesh).unwrap();
+        // volume of the bone layer: polygonal annulus × 3 mm
+        let poly = 0.5 * n_phi as f64 * (2.0 * PI / n_phi as f64).sin() * (ro * ro - ri * ri);
+        let vol: f64 = e.layer_elements[..2]
+            .iter()
+            .flatten()
+            .map(|&el| element_volume(&mesh.elements[el].map(|n| mesh.nodes[n])))
+            .sum();
+        assert!(
+            (vol - 3.0 * poly).abs() < 1e-9 * vol,
+            "{vol} vs {}",
+            3.0 * poly
+        );
+        // the layers are bonded: the interface level is shared
+        let top_bone = &mesh.elements[e.layer_elements[1][0]];
+        let bottom_cart = &mesh.elements[e.layer_elements[2][0]];
+        assert_eq!(top_bone[4..], bottom_cart[..4]);
+    }
+
+    #[test]
+    fn extrusion_errors() {
+        let q = QuadMesh2::annulus_sector(|_| 1.0, |_| 2.0, 0.0, 1.0, 2, 2).unwrap();
+        let chart = PlaneChart::new([0.0; 3], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]);
+        let mut mesh = HexMesh::with_parts(vec![]);
+        let a = |_: &Ray| 1.0;
+        let b = |r: &Ray| 1.0 + r.param[0] - 1.2; // negative near the inner edge
+        let err = extrude(
+            &mut mesh,
+            &q,
+            &chart,
+            &[&a, &b],
+            &[Segment { layers: 1, part: 0 }],
+            &["x"],
+        );
+        assert!(matches!(err, Err(MeshError::NonPositiveThickness { .. })));
+        let err = extrude(
+            &mut mesh,
+            &q,
+            &chart,
+            &[&a],
+            &[Segment { layers: 1, part: 0 }],
+            &["x"],
+        );
+        assert!(matches!(err, Err(MeshError::InvalidParameter { .. })));
+    }
 }

@@ -1,9 +1,12 @@
-//! Hexahedral meshing of the hip (mm).
+//! Hexahedral meshing of the hip. **Units: millimetres** (node coordinates,
+//! element size, thicknesses).
 //!
 //! Generic pipeline, reused by the knee: **parameter-domain quad mesh**
-//! ([`quad::QuadMesh2`]: O-grid disc, annulus/O-grid around a hole, masks)
-//! → **map to 3-D** through a chart of the sphere of directions
-//! ([`chart::SphereChart`]) → **extrude** between stacked radial surfaces with
+//! ([`quad::QuadMesh2`]: O-grid disc, annulus/O-grid around a hole,
+//! rectangles, block welding, masks)
+//! → **map to 3-D** rays through a chart ([`chart::SphereChart`] for the
+//! sphere of directions about the joint centre, [`chart::PlaneChart`] for
+//! flat patches) → **extrude** between stacked radial surfaces with
 //! N layers per segment ([`extrude::extrude`]) → hex8.
 //!
 //! # Node order and faces
@@ -40,7 +43,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::geometry::hip::HipGeometry;
-use chart::SphereChart;
+use chart::{Ray, SphereChart};
 use extrude::{Segment, extrude};
 use quad::QuadMesh2;
 
@@ -84,6 +87,9 @@ pub enum MeshError {
     /// A surface could not be evaluated (ray misses it).
     #[error("surface {0} could not be evaluated along a mesh ray")]
     SurfaceEvaluation(&'static str),
+    /// The mesh's index structure is inconsistent.
+    #[error("inconsistent mesh: {0}")]
+    Inconsistent(String),
     /// An element has a non-positive Jacobian at a Gauss point.
     #[error("element {element} has Jacobian {det} ≤ 0 at Gauss point {gauss_point}")]
     InvertedElement {
@@ -162,6 +168,51 @@ impl HexMesh {
         c
     }
 
+    /// Check the index structure: element nodes, part ids, node-set and
+    /// face-set entries in range; elements with 8 distinct nodes; sets sorted
+    /// and unique. Use after deserialising or editing a mesh.
+    pub fn validate(&self) -> Result<(), MeshError> {
+        let bad = |m: String| Err(MeshError::Inconsistent(m));
+        if self.element_part.len() != self.elements.len() {
+            return bad(format!(
+                "{} part ids for {} elements",
+                self.element_part.len(),
+                self.elements.len()
+            ));
+        }
+        for (e, el) in self.elements.iter().enumerate() {
+            if el.iter().any(|&n| n >= self.nodes.len()) {
+                return bad(format!("element {e} references a missing node"));
+            }
+            let mut s = *el;
+            s.sort_unstable();
+            if s.windows(2).any(|w| w[0] == w[1]) {
+                return bad(format!("element {e} repeats a node"));
+            }
+            if self.element_part[e] >= self.parts.len() {
+                return bad(format!(
+                    "element {e} has part {} of {}",
+                    self.element_part[e],
+                    self.parts.len()
+                ));
+            }
+        }
+        for (name, set) in &self.node_sets {
+            if set.iter().any(|&n| n >= self.nodes.len()) || set.windows(2).any(|w| w[0] >= w[1]) {
+                return bad(format!("node set {name} out of range or not sorted/unique"));
+            }
+        }
+        for (name, set) in &self.face_sets {
+            if set.iter().any(|&(e, f)| e >= self.elements.len() || f >= 6) {
+                return bad(format!("face set {name} out of range"));
+            }
+        }
+        if self.nodes.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
+            return bad("non-finite node coordinate".into());
+        }
+        Ok(())
+    }
+
     /// Number of cartilage elements.
     pub fn cartilage_elements(&self) -> usize {
         self.element_part
@@ -169,6 +220,17 @@ impl HexMesh {
             .filter(|&&p| self.parts[p].kind == PartKind::Cartilage)
             .count()
     }
+}
+
+/// How the acetabular lunate is meshed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum AcetabularLayout {
+    /// Structured annular sector whose edges follow the fossa boundary and
+    /// the notch exactly (smooth boundaries; default).
+    Conforming,
+    /// O-grid disc up to the rim with the fossa and notch cells removed by a
+    /// mask on the cell centroids (stair-stepped boundaries).
+    MaskedDisc,
 }
 
 /// Meshing resolution.
@@ -180,6 +242,15 @@ pub struct MeshParams {
     pub cartilage_layers: usize,
     /// Element layers through each cortical bone shell.
     pub bone_layers: usize,
+    /// Acetabular lunate layout.
+    pub acetabular_layout: AcetabularLayout,
+}
+
+impl Default for MeshParams {
+    /// The paper-density preset, [`MeshParams::paper`].
+    fn default() -> Self {
+        Self::paper()
+    }
 }
 
 impl MeshParams {
@@ -190,6 +261,7 @@ impl MeshParams {
             element_size: 2.5,
             cartilage_layers: 2,
             bone_layers: 1,
+            acetabular_layout: AcetabularLayout::Conforming,
         }
     }
 
@@ -200,6 +272,7 @@ impl MeshParams {
             element_size: 1.05,
             cartilage_layers: 4,
             bone_layers: 1,
+            acetabular_layout: AcetabularLayout::Conforming,
         }
     }
 
@@ -242,7 +315,7 @@ pub fn reference_radius(g: &HipGeometry) -> Result<f64, MeshError> {
 
 /// Quad mesh of the femoral cartilage cap (O-grid disc in the femoral chart).
 pub fn femoral_quads(g: &HipGeometry, h: f64) -> Result<(QuadMesh2, SphereChart), MeshError> {
-    let chart = SphereChart::new(g.femoral_cap.axis, [0.0, 0.0, 1.0]);
+    let chart = SphereChart::new(g.frame.joint_centre, g.femoral_cap.axis, [0.0, 0.0, 1.0]);
     let rho = g.femoral_cap.half_angle;
     let r = reference_radius(g)?;
     let smax = if rho >= std::f64::consts::FRAC_PI_2 {
@@ -256,17 +329,47 @@ pub fn femoral_quads(g: &HipGeometry, h: f64) -> Result<(QuadMesh2, SphereChart)
     Ok((QuadMesh2::disc_ogrid(rho, core, n, n_ring)?, chart))
 }
 
-/// Quad mesh of the acetabular lunate (annular sector around the fossa,
-/// open at the notch) in the acetabular chart.
-pub fn acetabular_quads(g: &HipGeometry, h: f64) -> Result<(QuadMesh2, SphereChart), MeshError> {
+/// Quad mesh of the acetabular lunate in the acetabular chart: an annular
+/// sector around the fossa, open at the notch (`Conforming`), or an O-grid
+/// disc to the rim with fossa and notch cells masked out (`MaskedDisc`).
+pub fn acetabular_quads(
+    g: &HipGeometry,
+    h: f64,
+    layout: AcetabularLayout,
+) -> Result<(QuadMesh2, SphereChart), MeshError> {
     let f = &g.frame;
     let chart = SphereChart {
+        centre: f.joint_centre,
         pole: f.acetabular_pole,
         e1: f.acetabular_e1,
         e2: f.acetabular_e2,
     };
     let l = g.lunate;
     let r = reference_radius(g)?;
+    if layout == AcetabularLayout::MaskedDisc {
+        let rho = l.rim;
+        let smax = if rho >= std::f64::consts::FRAC_PI_2 {
+            1.0
+        } else {
+            rho.sin()
+        };
+        let n = ((2.0 * std::f64::consts::PI * r * smax / (4.0 * h)).ceil() as usize).max(2);
+        let core = (n as f64 * h / (2.0 * r)).min(0.45 * rho);
+        let n_ring = ((r * (rho - 1.2 * core) / h).ceil() as usize).max(1);
+        let disc = QuadMesh2::disc_ogrid(rho, core, n, n_ring)?;
+        let masked = disc.retain(|_, c| {
+            let psi = (c[0] * c[0] + c[1] * c[1]).sqrt();
+            let phi = c[1].atan2(c[0]).rem_euclid(2.0 * std::f64::consts::PI);
+            l.contains(psi, phi)
+        });
+        if masked.quads.is_empty() {
+            return Err(MeshError::InvalidParameter {
+                name: "element_size",
+                reason: "too coarse: no acetabular cell centroid lies on the lunate",
+            });
+        }
+        return Ok((masked, chart));
+    }
     let (phi0, phi1) = l.azimuth_range();
     let smax = if l.rim >= std::f64::consts::FRAC_PI_2 {
         1.0
@@ -316,9 +419,9 @@ pub fn mesh_hip(g: &HipGeometry, mp: &MeshParams) -> Result<HexMesh, MeshError> 
     // Femur: cortical inner → bone interface → articular.
     let (fq, fc) = femoral_quads(g, h)?;
     let tcf = g.femoral_cortical_thickness;
-    let fb_in = |u: [f64; 3]| g.femoral_bone.radius(u) - tcf;
-    let fb = |u: [f64; 3]| g.femoral_bone.radius(u);
-    let fa = |u: [f64; 3]| g.femoral_articular.radius(u);
+    let fb_in = |r: &Ray| g.femoral_bone.radius(r.dir) - tcf;
+    let fb = |r: &Ray| g.femoral_bone.radius(r.dir);
+    let fa = |r: &Ray| g.femoral_articular.radius(r.dir);
     let fe = extrude(
         &mut mesh,
         &fq,
@@ -337,11 +440,11 @@ pub fn mesh_hip(g: &HipGeometry, mp: &MeshParams) -> Result<HexMesh, MeshError> 
         &["femoral_bone", "femoral_cartilage"],
     )?;
     // Acetabulum: articular → bone interface → cortical outer.
-    let (aq, ac) = acetabular_quads(g, h)?;
+    let (aq, ac) = acetabular_quads(g, h, mp.acetabular_layout)?;
     let tca = g.acetabular_cortical_thickness;
-    let aa = |u: [f64; 3]| g.acetabular_articular.radius(u);
-    let ab = |u: [f64; 3]| g.acetabular_bone.radius(u);
-    let ab_out = |u: [f64; 3]| g.acetabular_bone.radius(u) + tca;
+    let aa = |r: &Ray| g.acetabular_articular.radius(r.dir);
+    let ab = |r: &Ray| g.acetabular_bone.radius(r.dir);
+    let ab_out = |r: &Ray| g.acetabular_bone.radius(r.dir) + tca;
     let ae = extrude(
         &mut mesh,
         &aq,
@@ -362,6 +465,7 @@ pub fn mesh_hip(g: &HipGeometry, mp: &MeshParams) -> Result<HexMesh, MeshError> 
     if mesh.nodes.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
         return Err(MeshError::SurfaceEvaluation("hip surface"));
     }
+    mesh.validate()?;
     let ns = &mut mesh.node_sets;
     ns.insert("femoral_bone_inner".into(), set_of(&fe.levels[0]));
     ns.insert(

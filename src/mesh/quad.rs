@@ -1,11 +1,16 @@
 //! 2-D quadrilateral meshes of parameter domains (the first stage of the
 //! mesher: parameter-domain quad mesh → map to 3-D surfaces → extrude).
 //!
-//! Generators: an O-grid ("butterfly") disc with no degenerate pole cells,
-//! and a structured annulus/annular sector between two star-shaped boundary
-//! curves (an O-grid *around a hole*: the acetabular lunate now, osteochondral
-//! graft holes in the knee later). Cells are always counter-clockwise.
+//! Generators: an O-grid ("butterfly") disc with no degenerate pole cells;
+//! a structured annulus/annular sector between two star-shaped polar curves
+//! (the acetabular lunate); a ring between two parametric curves (an O-grid
+//! *around a hole* with any outer boundary, e.g. a square — for osteochondral
+//! graft holes in the knee); structured rectangles; welding of blocks into
+//! one conforming mesh ([`QuadMesh2::merge`]); and cell masks
+//! ([`QuadMesh2::retain`], e.g. fossa and notch). Cells are always
+//! counter-clockwise.
 
+use crate::geometry::strictly_positive;
 use std::f64::consts::PI;
 
 use super::MeshError;
@@ -45,7 +50,7 @@ impl QuadMesh2 {
     fn orient(mut self) -> Result<Self, MeshError> {
         for (i, q) in self.quads.iter_mut().enumerate() {
             let a = signed_area(&self.points, q);
-            if !(a.abs() > 0.0) {
+            if !strictly_positive(a.abs()) {
                 return Err(MeshError::DegenerateCell { cell: i });
             }
             if a < 0.0 {
@@ -89,11 +94,8 @@ impl QuadMesh2 {
     /// circle by four blocks of `n_ring` radial cells. The rim has `4n`
     /// edges. Requires `0 < core < radius/√2`, `n ≥ 1`, `n_ring ≥ 1`.
     pub fn disc_ogrid(radius: f64, core: f64, n: usize, n_ring: usize) -> Result<Self, MeshError> {
-        if !(radius > 0.0 && radius.is_finite())
-            || !(core > 0.0 && core < radius / 2f64.sqrt())
-            || n == 0
-            || n_ring == 0
-        {
+        let shape_ok = radius.is_finite() && core > 0.0 && core < radius / 2f64.sqrt();
+        if !shape_ok || n == 0 || n_ring == 0 {
             return Err(MeshError::InvalidParameter {
                 name: "disc_ogrid",
                 reason: "need radius > 0, 0 < core < radius/√2, n ≥ 1, n_ring ≥ 1",
@@ -155,6 +157,150 @@ impl QuadMesh2 {
             ring_prev = ring;
         }
         QuadMesh2 { points, quads }.orient()
+    }
+
+    /// Structured rectangle `[x0, x1] × [y0, y1]` with `nx × ny` cells.
+    pub fn rectangle(
+        x0: f64,
+        y0: f64,
+        x1: f64,
+        y1: f64,
+        nx: usize,
+        ny: usize,
+    ) -> Result<Self, MeshError> {
+        if !(x1 > x0
+            && y1 > y0
+            && x0.is_finite()
+            && x1.is_finite()
+            && y0.is_finite()
+            && y1.is_finite())
+            || nx == 0
+            || ny == 0
+        {
+            return Err(MeshError::InvalidParameter {
+                name: "rectangle",
+                reason: "need x1 > x0, y1 > y0 (finite), nx ≥ 1, ny ≥ 1",
+            });
+        }
+        let mut points = Vec::with_capacity((nx + 1) * (ny + 1));
+        for j in 0..=ny {
+            for i in 0..=nx {
+                points.push([
+                    x0 + (x1 - x0) * i as f64 / nx as f64,
+                    y0 + (y1 - y0) * j as f64 / ny as f64,
+                ]);
+            }
+        }
+        let id = |i: usize, j: usize| i + j * (nx + 1);
+        let mut quads = Vec::with_capacity(nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                quads.push([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        QuadMesh2 { points, quads }.orient()
+    }
+
+    /// Structured ring/strip between two parametric curves `inner(t)` and
+    /// `outer(t)`, `t ∈ [0, 1]`, blended linearly with `n_r` cells across and
+    /// `n_t` along. With `closed` the curves are periodic (`t = 1 ≡ t = 0`):
+    /// an O-grid ring around a hole whose outer boundary can be any closed
+    /// curve (e.g. a square to weld to surrounding blocks with [`QuadMesh2::merge`]).
+    pub fn ring_between<F, G>(
+        inner: F,
+        outer: G,
+        closed: bool,
+        n_r: usize,
+        n_t: usize,
+    ) -> Result<Self, MeshError>
+    where
+        F: Fn(f64) -> [f64; 2],
+        G: Fn(f64) -> [f64; 2],
+    {
+        if n_r == 0 || n_t < if closed { 3 } else { 1 } {
+            return Err(MeshError::InvalidParameter {
+                name: "ring_between",
+                reason: "need n_r ≥ 1 and n_t ≥ 1 (≥ 3 if closed)",
+            });
+        }
+        let n_cols = if closed { n_t } else { n_t + 1 };
+        let mut points = Vec::with_capacity(n_cols * (n_r + 1));
+        for j in 0..n_cols {
+            let t = j as f64 / n_t as f64;
+            let (a, b) = (inner(t), outer(t));
+            if !(a.iter().chain(&b).all(|c| c.is_finite())) {
+                return Err(MeshError::InvalidParameter {
+                    name: "ring_between",
+                    reason: "boundary curves must be finite",
+                });
+            }
+            for i in 0..=n_r {
+                let s = i as f64 / n_r as f64;
+                points.push([(1.0 - s) * a[0] + s * b[0], (1.0 - s) * a[1] + s * b[1]]);
+            }
+        }
+        let id = |i: usize, j: usize| i + (j % n_cols) * (n_r + 1);
+        let mut quads = Vec::with_capacity(n_r * n_t);
+        for j in 0..n_t {
+            for i in 0..n_r {
+                quads.push([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        QuadMesh2 { points, quads }.orient()
+    }
+
+    /// Union of two meshes, welding nodes closer than `tol` (so blocks that
+    /// share boundary nodes become one conforming mesh). Deterministic:
+    /// `self`'s nodes keep their indices; `other`'s unmatched nodes are
+    /// appended in order.
+    pub fn merge(&self, other: &QuadMesh2, tol: f64) -> Result<QuadMesh2, MeshError> {
+        if !(tol > 0.0 && tol.is_finite()) {
+            return Err(MeshError::InvalidParameter {
+                name: "merge",
+                reason: "tolerance must be finite and > 0",
+            });
+        }
+        let key = |p: [f64; 2]| ((p[0] / tol).floor() as i64, (p[1] / tol).floor() as i64);
+        let mut grid: std::collections::HashMap<(i64, i64), Vec<usize>> =
+            std::collections::HashMap::new();
+        let mut points = self.points.clone();
+        for (i, p) in points.iter().enumerate() {
+            grid.entry(key(*p)).or_default().push(i);
+        }
+        let mut map = Vec::with_capacity(other.points.len());
+        for p in &other.points {
+            let (kx, ky) = key(*p);
+            let mut found = None;
+            'search: for dx in -1..=1 {
+                for dy in -1..=1 {
+                    if let Some(c) = grid.get(&(kx + dx, ky + dy)) {
+                        for &i in c {
+                            let q = points[i];
+                            if (q[0] - p[0]).hypot(q[1] - p[1]) <= tol {
+                                found = Some(i);
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+            let idx = found.unwrap_or_else(|| {
+                points.push(*p);
+                grid.entry((kx, ky)).or_default().push(points.len() - 1);
+                points.len() - 1
+            });
+            map.push(idx);
+        }
+        let mut quads = self.quads.clone();
+        quads.extend(other.quads.iter().map(|q| q.map(|n| map[n])));
+        for (c, q) in quads.iter().enumerate() {
+            let mut s = *q;
+            s.sort_unstable();
+            if s.windows(2).any(|w| w[0] == w[1]) {
+                return Err(MeshError::DegenerateCell { cell: c });
+            }
+        }
+        Ok(QuadMesh2 { points, quads })
     }
 
     /// Structured mesh of the region between two star-shaped curves given in
@@ -255,6 +401,57 @@ mod tests {
         );
         assert!(QuadMesh2::annulus_sector(|_| 1.0, |_| 0.5, 0.0, 1.0, 2, 2).is_err());
         assert!(QuadMesh2::annulus_sector(|_| 0.1, |_| 0.5, 0.0, 1.0, 0, 2).is_err());
+    }
+
+    /// Knee-style block structure: an O-grid ring from a round hole to a
+    /// square, welded to a rectangular block on its right side.
+    #[test]
+    fn hole_in_a_square_welded_to_a_block() {
+        let (r, a, k) = (3.0, 8.0, 6); // hole radius, square half-side, cells per side
+        let square = |t: f64| {
+            // perimeter by arc length, CCW from the corner (a, −a)
+            let u = 4.0 * t.rem_euclid(1.0);
+            let (side, f) = ((u.floor() as usize).min(3), u - u.floor().min(3.0));
+            let f = -a + 2.0 * a * f;
+            match side {
+                0 => [a, f],
+                1 => [-f, a],
+                2 => [-a, -f],
+                _ => [f, -a],
+            }
+        };
+        let circle = |t: f64| {
+            let ang = -PI / 4.0 + 2.0 * PI * t;
+            [r * ang.cos(), r * ang.sin()]
+        };
+        let ring = QuadMesh2::ring_between(circle, square, true, 4, 4 * k).unwrap();
+        assert_eq!(ring.quads.len(), 4 * 4 * k);
+        let block = QuadMesh2::rectangle(a, -a, 2.0 * a, a, 5, k).unwrap();
+        let m = ring.merge(&block, 1e-9).unwrap();
+        // k + 1 nodes welded on the shared side
+        assert_eq!(
+            m.points.len(),
+            ring.points.len() + block.points.len() - (k + 1)
+        );
+        assert!(m.quads.iter().all(|q| signed_area(&m.points, q) > 0.0));
+        let mut edges = std::collections::HashMap::new();
+        for q in &m.quads {
+            for i in 0..4 {
+                let (p, s) = (q[i], q[(i + 1) % 4]);
+                *edges.entry((p.min(s), p.max(s))).or_insert(0) += 1;
+            }
+        }
+        assert!(edges.values().all(|&c| c == 1 || c == 2), "conforming");
+        // boundary: hole (4k) + square minus shared side (3k) + block (2·5 + k)
+        let boundary = edges.values().filter(|&&c| c == 1).count();
+        assert_eq!(boundary, 4 * k + 3 * k + k + 10);
+        let exact = (2.0 * a) * (2.0 * a)
+            - 0.5 * (4 * k) as f64 * (2.0 * PI / (4 * k) as f64).sin() * r * r
+            + a * 2.0 * a;
+        let area: f64 = m.quads.iter().map(|q| signed_area(&m.points, q)).sum();
+        assert!((area - exact).abs() < 1e-9, "{area} vs {exact}");
+        assert!(QuadMesh2::rectangle(0.0, 0.0, -1.0, 1.0, 2, 2).is_err());
+        assert!(ring.merge(&block, 0.0).is_err());
     }
 
     #[test]

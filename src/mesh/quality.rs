@@ -3,6 +3,7 @@
 //! the 8 corners of the determinant of the three unit edge vectors; 1 for a
 //! cube) and aspect ratio (longest / shortest of the 12 edges).
 
+use crate::geometry::strictly_positive;
 use serde::{Deserialize, Serialize};
 
 use super::{HexMesh, MeshError};
@@ -96,6 +97,16 @@ pub fn hex_jacobian(x: &[[f64; 3]; 8], xi: [f64; 3]) -> f64 {
     det3(j[0], j[1], j[2])
 }
 
+/// Volume of a trilinear hex (2×2×2 Gauss quadrature of det J, exact for
+/// trilinear geometry), mm³.
+pub fn element_volume(x: &[[f64; 3]; 8]) -> f64 {
+    let g = 1.0 / 3f64.sqrt();
+    SIGNS
+        .iter()
+        .map(|s| hex_jacobian(x, [g * s[0], g * s[1], g * s[2]]))
+        .sum()
+}
+
 /// Gauss-point Jacobians (2×2×2), scaled Jacobian and aspect ratio of one hex.
 pub fn element_quality(x: &[[f64; 3]; 8]) -> ([f64; 8], f64, f64) {
     let g = 1.0 / 3f64.sqrt();
@@ -151,7 +162,7 @@ pub fn mesh_quality(mesh: &HexMesh) -> MeshQuality {
         let x: [[f64; 3]; 8] = std::array::from_fn(|i| mesh.nodes[el[i]]);
         let (jac, sj, ar) = element_quality(&x);
         let jmin = jac.iter().copied().fold(f64::INFINITY, f64::min);
-        if !(jmin > 0.0) {
+        if !strictly_positive(jmin) {
             q.n_inverted += 1;
         }
         q.min_jacobian = q.min_jacobian.min(jmin);
@@ -174,7 +185,7 @@ pub fn check_quality(mesh: &HexMesh) -> Result<MeshQuality, MeshError> {
         let g = 1.0 / 3f64.sqrt();
         for (i, s) in SIGNS.iter().enumerate() {
             let det = hex_jacobian(&x, [g * s[0], g * s[1], g * s[2]]);
-            if !(det > 0.0) {
+            if !strictly_positive(det) {
                 return Err(MeshError::InvertedElement {
                     element: e,
                     gauss_point: i,
@@ -206,6 +217,7 @@ mod tests {
         let (jac, sj, ar) = element_quality(&cube(2.0, 2.0, 2.0));
         assert!(jac.iter().all(|&j| (j - 1.0).abs() < 1e-14));
         assert!((sj - 1.0).abs() < 1e-14 && (ar - 1.0).abs() < 1e-14);
+        assert!((element_volume(&cube(4.0, 2.0, 1.0)) - 8.0).abs() < 1e-13);
         let (jac, sj, ar) = element_quality(&cube(4.0, 2.0, 1.0));
         assert!(jac.iter().all(|&j| (j - 1.0).abs() < 1e-14)); // 4·2·1 / 8
         assert!((sj - 1.0).abs() < 1e-14 && (ar - 4.0).abs() < 1e-14);

@@ -7,8 +7,8 @@
 //! The geometry stage's payload is the *recipe* of the variant geometry (the
 //! resolved parameters): surfaces are analytic functions, cheap to rebuild
 //! and not worth storing; its fits and thickness statistics are its metrics.
-//! The mesh stage rebuilds the geometry from that recipe and stores the hex
-//! mesh.
+//! The mesh stage rebuilds the surfaces from that recipe and the geometry
+//! stage's fits (refitting is the slow part) and stores the hex mesh.
 
 use super::{PlannedStage, Product, StageError, StagePlan, salt};
 use crate::geometry::hip::{self, HipParams};
@@ -133,6 +133,7 @@ pub fn mesh_recipe(case: &Case) -> MeshRecipe {
             element_size: n("element_size", 1.5e-3) * MM,
             cartilage_layers: n("cartilage_layers", 3.0) as usize,
             bone_layers: n("bone_layers", 1.0) as usize,
+            acetabular_layout: mesh::AcetabularLayout::Conforming,
         },
     }
 }
@@ -184,8 +185,9 @@ impl super::Pipeline for StandardPipeline {
             Stage::Mesh => {
                 let recipe: MeshRecipe = serde_json::from_value(stage.params.clone())
                     .map_err(|e| fail(Stage::Mesh, e))?;
-                let geometry: GeometryRecipe = serde_json::from_slice(upstream.unwrap_or_default())
-                    .map_err(|e| fail(Stage::Mesh, format!("geometry payload: {e}")))?;
+                let geometry: GeometryPayload =
+                    serde_json::from_slice(upstream.unwrap_or_default())
+                        .map_err(|e| fail(Stage::Mesh, format!("geometry payload: {e}")))?;
                 compute_mesh(&geometry, &recipe).map(|(p, _)| p)
             }
             Stage::Solve => Err(fail(Stage::Solve, "not implemented in this version")),
@@ -193,11 +195,28 @@ impl super::Pipeline for StandardPipeline {
     }
 }
 
-/// Build the variant geometry of a recipe.
+/// What the geometry stage hands to the mesh stage: its recipe and the fits
+/// of the subject-specific interfaces.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GeometryPayload {
+    /// The recipe the geometry was built from.
+    pub recipe: GeometryRecipe,
+    /// Sphere and conchoid fits of the subject-specific bone interfaces.
+    pub fits: hip::HipFits,
+}
+
+/// Build the variant geometry of a recipe (fitting the interfaces).
 pub fn build_geometry(recipe: &GeometryRecipe) -> Result<hip::HipGeometry, StageError> {
     let ssm = hip::synthesize(&recipe.hip).map_err(|e| fail(Stage::Geometry, e))?;
     variant::apply_variant(&ssm, recipe.variant, recipe.thickness)
         .map_err(|e| fail(Stage::Geometry, e))
+}
+
+/// Rebuild the variant geometry from a geometry payload without refitting.
+pub fn rebuild_geometry(payload: &GeometryPayload) -> Result<hip::HipGeometry, StageError> {
+    let r = &payload.recipe;
+    let ssm = hip::synthesize_with_fits(&r.hip, payload.fits).map_err(|e| fail(Stage::Mesh, e))?;
+    variant::apply_variant(&ssm, r.variant, r.thickness).map_err(|e| fail(Stage::Mesh, e))
 }
 
 /// The geometry stage: build the variant, report fits and thickness.
@@ -233,16 +252,20 @@ pub fn compute_geometry(recipe: &GeometryRecipe) -> Result<Product, StageError> 
             "stats_mm": stats,
         }),
         metrics: m,
-        payload: serde_json::to_vec(recipe).map_err(|e| fail(Stage::Geometry, e))?,
+        payload: serde_json::to_vec(&GeometryPayload {
+            recipe: recipe.clone(),
+            fits: g.fits,
+        })
+        .map_err(|e| fail(Stage::Geometry, e))?,
     })
 }
 
 /// The mesh stage: mesh the variant geometry and check its quality.
 pub fn compute_mesh(
-    geometry: &GeometryRecipe,
+    geometry: &GeometryPayload,
     recipe: &MeshRecipe,
 ) -> Result<(Product, HexMesh), StageError> {
-    let g = build_geometry(geometry).map_err(|e| fail(Stage::Mesh, e.message))?;
+    let g = rebuild_geometry(geometry)?;
     let hex = mesh::mesh_hip(&g, &recipe.mesh).map_err(|e| fail(Stage::Mesh, e))?;
     let q = mesh::quality::check_quality(&hex).map_err(|e| fail(Stage::Mesh, e))?;
     let mut m = Metrics::new();
