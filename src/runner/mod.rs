@@ -214,10 +214,18 @@ pub struct RunReport {
 }
 
 impl RunReport {
-    /// Count of stages by status name.
+    /// Count of stages by status name; a stage shared by several cases
+    /// (same key) counts once.
     pub fn counts(&self) -> BTreeMap<&'static str, usize> {
         let mut c = BTreeMap::new();
+        let mut seen = std::collections::BTreeSet::new();
         for s in self.cases.iter().flat_map(|c| &c.stages) {
+            if let Some(k) = s.key
+                && !seen.insert(k)
+            {
+                continue;
+            }
+
             let name = match s.status {
                 Status::Hit => "hit",
                 Status::Computed => "computed",

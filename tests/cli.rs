@@ -1,0 +1,99 @@
+//! The command line end to end: `run` prints the table and claim verdicts
+//! and writes a run log, `show` reads it back, `export --vtu` writes meshes,
+//! `cache ls | gc | clear` manage the store.
+
+use std::path::Path;
+use std::process::Command;
+
+fn arthro(dir: &Path, args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_arthro"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).to_string(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+#[test]
+fn run_show_export_and_cache_commands() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/anderson2010_hip_coarse.study");
+    let study = study.to_str().unwrap();
+
+    let (ok, out, err) = arthro(dir.path(), &["run", "--quiet", "--only", "ssm/*", study]);
+    assert!(ok, "{out}\n{err}");
+    assert!(out.contains("ssm/walking"), "{out}");
+    assert!(out.contains("[reproduced] table2_femur_sphere"), "{out}");
+    assert!(
+        out.contains("[not yet computable] rigid_bone_peak"),
+        "{out}"
+    );
+    assert!(out.contains("stages: 2 computed"), "{out}");
+    let log = out
+        .lines()
+        .find_map(|l| l.strip_prefix("run log: "))
+        .expect("run log line")
+        .to_string();
+    assert!(dir.path().join(&log).exists());
+
+    let (ok, out, _) = arthro(dir.path(), &["run", "-q", "--only", "ssm/*", study]);
+    assert!(ok);
+    assert!(out.contains("stages: 2 hit"), "{out}");
+
+    let (ok, shown, err) = arthro(dir.path(), &["show", &log]);
+    assert!(ok, "{err}");
+    assert!(shown.contains("study `anderson2010_hip_coarse`"), "{shown}");
+    assert!(shown.contains("femur_sphere_radius (mm)"), "{shown}");
+    assert!(shown.contains("25.055"), "{shown}");
+
+    let (ok, out, err) = arthro(
+        dir.path(),
+        &[
+            "export",
+            study,
+            "--vtu",
+            "vtu",
+            "-q",
+            "--only",
+            "sphere/walking",
+        ],
+    );
+    assert!(ok, "{out}{err}");
+    let vtu = std::fs::read_to_string(dir.path().join("vtu/sphere.vtu")).unwrap();
+    assert!(vtu.contains("<VTKFile type=\"UnstructuredGrid\""));
+
+    let (ok, out, _) = arthro(dir.path(), &["cache", "ls"]);
+    assert!(ok);
+    assert!(out.contains("geometry") && out.contains("mesh"), "{out}");
+    // A stray partial file and a damaged entry are removed by gc.
+    let mesh_dir = dir.path().join(".arthro/cache/mesh");
+    std::fs::write(mesh_dir.join(".partial-x.tmp"), b"half").unwrap();
+    let entry = std::fs::read_dir(&mesh_dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "entry"))
+        .unwrap();
+    std::fs::write(&entry, b"garbage").unwrap();
+    let (ok, out, _) = arthro(dir.path(), &["cache", "gc"]);
+    assert!(ok);
+    assert!(out.contains("removed 2 entries"), "{out}");
+    let (ok, _, _) = arthro(dir.path(), &["cache", "clear"]);
+    assert!(ok);
+    assert!(!dir.path().join(".arthro/cache").exists());
+}
+
+#[test]
+fn bad_only_pattern_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/anderson2010_hip_coarse.study");
+    let (ok, _, err) = arthro(
+        dir.path(),
+        &["run", "-q", "--only", "nothing/*", study.to_str().unwrap()],
+    );
+    assert!(!ok);
+    assert!(err.contains("matches no case"), "{err}");
+}
