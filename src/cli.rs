@@ -3,7 +3,7 @@
 
 use crate::claims;
 use crate::language::diagnostic::render_all;
-use crate::measure::{self, Stage};
+use crate::measure;
 use crate::record::{self, RunContext};
 use crate::report;
 use crate::runner::{self, RunOptions, cache::Cache, stages::StandardPipeline};
@@ -156,17 +156,8 @@ fn check(files: &[PathBuf]) -> Result<ExitCode, String> {
                     s.name,
                     cases.len()
                 );
-                let later: Vec<&str> = requested_outputs(&s)
-                    .iter()
-                    .filter_map(|o| measure::metric(o))
-                    .filter(|m| !m.stage.implemented())
-                    .map(|m| m.name)
-                    .collect();
-                if !later.is_empty() {
-                    println!(
-                        "  not computable by this version (needs the solve stage): {}",
-                        later.join(", ")
-                    );
+                for note in unavailable_notes(&s) {
+                    println!("  not computable: {note}");
                 }
             }
             Err(text) => {
@@ -182,12 +173,38 @@ fn check(files: &[PathBuf]) -> Result<ExitCode, String> {
     })
 }
 
+/// Requested outputs this version cannot produce, with the reason, per specimen kind.
+fn unavailable_notes(s: &Study) -> Vec<String> {
+    let mut notes = Vec::new();
+    let mut kinds: Vec<&str> = s.specimens.iter().map(|x| x.kind.as_str()).collect();
+    kinds.dedup();
+    for kind in kinds {
+        let mut by_reason: Vec<(&str, Vec<String>)> = Vec::new();
+        for o in requested_outputs(s) {
+            if let Some(r) = measure::unavailable(&o, kind) {
+                match by_reason.iter_mut().find(|(x, _)| *x == r) {
+                    Some((_, v)) => v.push(o),
+                    None => by_reason.push((r, vec![o])),
+                }
+            }
+        }
+        for (r, names) in by_reason {
+            notes.push(format!("{} ({kind}): {r}", names.join(", ")));
+        }
+    }
+    notes
+}
+
 /// The outputs a study asks for, or every metric of the implemented stages.
 fn requested_outputs(s: &Study) -> Vec<String> {
     if s.outputs.is_empty() {
         measure::METRICS
             .iter()
-            .filter(|m| m.stage != Stage::Solve)
+            .filter(|m| {
+                s.specimens
+                    .iter()
+                    .any(|x| measure::unavailable(m.name, &x.kind).is_none())
+            })
             .map(|m| m.name.to_string())
             .collect()
     } else {
@@ -228,17 +245,8 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
             }
         }
     }
-    let pending: Vec<&str> = outputs
-        .iter()
-        .filter_map(|o| measure::metric(o))
-        .filter(|m| !m.stage.implemented())
-        .map(|m| m.name)
-        .collect();
-    if !pending.is_empty() {
-        println!(
-            "— = not computable by this version: {} need the solve stage",
-            pending.join(", ")
-        );
+    for note in unavailable_notes(&s) {
+        println!("— {note}");
     }
     if !verdicts.is_empty() {
         println!();

@@ -9,6 +9,7 @@
 
 pub mod claims;
 pub mod cli;
+pub mod fe;
 pub mod geometry;
 pub mod language;
 pub mod measure;

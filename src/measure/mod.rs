@@ -28,9 +28,10 @@ impl Stage {
         }
     }
 
-    /// Whether this version of arthro computes the stage.
+    /// Whether this version of arthro computes the stage (for some specimens:
+    /// the solve stage runs for blocks, not yet for joints, which need contact).
     pub fn implemented(self) -> bool {
-        matches!(self, Stage::Geometry | Stage::Mesh)
+        true
     }
 }
 
@@ -209,11 +210,77 @@ pub const METRICS: &[MetricSpec] = &[
         Stage::Solve,
         "anterior (+) / posterior (-) position of the pressure-weighted contact centroid",
     ),
+    m(
+        "reaction_force",
+        D::FORCE,
+        Stage::Solve,
+        "compressive force on the loaded face of a block",
+    ),
+    m(
+        "top_displacement",
+        D::LENGTH,
+        Stage::Solve,
+        "downward displacement of the loaded face of a block",
+    ),
+    m(
+        "apparent_stiffness",
+        D::STIFFNESS,
+        Stage::Solve,
+        "reaction force over top displacement",
+    ),
+    m(
+        "max_volume_change",
+        D::NONE,
+        Stage::Solve,
+        "largest |J - 1| over the cartilage elements",
+    ),
+    m(
+        "newton_iterations",
+        D::NONE,
+        Stage::Solve,
+        "Newton iterations of the solve, all load steps",
+    ),
 ];
 
 /// The spec of a metric by name.
 pub fn metric(name: &str) -> Option<&'static MetricSpec> {
     METRICS.iter().find(|m| m.name == name)
+}
+
+/// Why this version cannot produce `metric` for a specimen of `kind`, or
+/// `None` when it can.
+pub fn unavailable(metric: &str, specimen_kind: &str) -> Option<&'static str> {
+    const CONTACT: &[&str] = &[
+        "peak_pressure",
+        "mean_pressure",
+        "contact_area",
+        "contact_force",
+        "contact_ap",
+    ];
+    const BLOCK: &[&str] = &[
+        "reaction_force",
+        "top_displacement",
+        "apparent_stiffness",
+        "max_volume_change",
+    ];
+    let spec = metric_spec_stage(metric)?;
+    match specimen_kind {
+        "synthetic_hip" if CONTACT.contains(&metric) => {
+            Some("needs cartilage contact, which is not in this version")
+        }
+        "synthetic_hip" if BLOCK.contains(&metric) || metric == "newton_iterations" => Some(
+            "is a block-compression metric; hip solves need contact, which is not in this version",
+        ),
+        "layered_block" if spec == Stage::Geometry => Some("is a hip geometry metric"),
+        "layered_block" if CONTACT.contains(&metric) => {
+            Some("is a contact metric; a block has no contact")
+        }
+        _ => None,
+    }
+}
+
+fn metric_spec_stage(name: &str) -> Option<Stage> {
+    metric(name).map(|m| m.stage)
 }
 
 /// Metric values of one case, in SI, sorted by name.

@@ -31,6 +31,7 @@
 //! cartilage layer. Cartilage and bone of one side share their interface
 //! nodes (bonded).
 
+pub mod block;
 pub mod chart;
 pub mod extrude;
 pub mod quad;

@@ -30,10 +30,15 @@ const MESH_CODE: &[&str] = &[
     "src/runner/stages",
     "Cargo.lock",
 ];
+const SOLVE_CODE: &[&str] = &["src/fe", "src/runner/stages", "Cargo.lock"];
 
 /// The current salt of every stage (for `cache gc`).
 pub fn salts() -> BTreeMap<&'static str, String> {
-    BTreeMap::from([("geometry", salt(GEOMETRY_CODE)), ("mesh", salt(MESH_CODE))])
+    BTreeMap::from([
+        ("geometry", salt(GEOMETRY_CODE)),
+        ("mesh", salt(MESH_CODE)),
+        ("solve", salt(SOLVE_CODE)),
+    ])
 }
 
 /// The hip (and, later, knee) pipeline of arthro.
@@ -151,24 +156,45 @@ fn fail(stage: Stage, e: impl std::fmt::Display) -> StageError {
 
 impl super::Pipeline for StandardPipeline {
     fn plan(&self, case: &Case) -> Vec<StagePlan> {
-        vec![
+        let stage = |stage, params, code: &[&str]| {
             StagePlan::Run(PlannedStage {
-                stage: Stage::Geometry,
-                params: to_value(&geometry_recipe(case)),
-                salt: salt(GEOMETRY_CODE),
+                stage,
+                params,
+                salt: salt(code),
                 files: Vec::new(),
-            }),
-            StagePlan::Run(PlannedStage {
-                stage: Stage::Mesh,
-                params: to_value(&mesh_recipe(case)),
-                salt: salt(MESH_CODE),
-                files: Vec::new(),
-            }),
-            StagePlan::NotComputable {
-                stage: Stage::Solve,
-                reason: "the FE solver is not part of this version of arthro".into(),
-            },
-        ]
+            })
+        };
+        match case.specimen.kind.as_str() {
+            "layered_block" => vec![
+                stage(
+                    Stage::Geometry,
+                    to_value(&block_recipe(case)),
+                    GEOMETRY_CODE,
+                ),
+                stage(Stage::Mesh, to_value(&mesh_recipe(case)), MESH_CODE),
+                match block_solve_recipe(case) {
+                    Ok(r) => stage(Stage::Solve, to_value(&r), SOLVE_CODE),
+                    Err(reason) => StagePlan::NotComputable {
+                        stage: Stage::Solve,
+                        reason,
+                    },
+                },
+            ],
+            _ => vec![
+                stage(
+                    Stage::Geometry,
+                    to_value(&geometry_recipe(case)),
+                    GEOMETRY_CODE,
+                ),
+                stage(Stage::Mesh, to_value(&mesh_recipe(case)), MESH_CODE),
+                StagePlan::NotComputable {
+                    stage: Stage::Solve,
+                    reason:
+                        "hip solves need cartilage contact, which is not in this version of arthro"
+                            .into(),
+                },
+            ],
+        }
     }
 
     fn compute(
@@ -176,23 +202,39 @@ impl super::Pipeline for StandardPipeline {
         stage: &PlannedStage,
         upstream: Option<&[u8]>,
     ) -> Result<Product, StageError> {
-        match stage.stage {
-            Stage::Geometry => {
-                let recipe: GeometryRecipe = serde_json::from_value(stage.params.clone())
-                    .map_err(|e| fail(Stage::Geometry, e))?;
-                compute_geometry(&recipe)
+        match (stage.stage, stage.params.get("block").is_some()) {
+            (Stage::Geometry, true) => {
+                let r: BlockRecipe = from_params(stage)?;
+                Ok(Product {
+                    summary: json!({"block_mm": r.block}),
+                    metrics: Metrics::new(),
+                    payload: serde_json::to_vec(&r).map_err(|e| fail(Stage::Geometry, e))?,
+                })
             }
-            Stage::Mesh => {
-                let recipe: MeshRecipe = serde_json::from_value(stage.params.clone())
-                    .map_err(|e| fail(Stage::Mesh, e))?;
-                let geometry: GeometryPayload =
-                    serde_json::from_slice(upstream.unwrap_or_default())
-                        .map_err(|e| fail(Stage::Mesh, format!("geometry payload: {e}")))?;
+            (Stage::Geometry, false) => compute_geometry(&from_params(stage)?),
+            (Stage::Mesh, _) => {
+                let recipe: MeshRecipe = from_params(stage)?;
+                let up = upstream.unwrap_or_default();
+                if let Ok(block) = serde_json::from_slice::<BlockRecipe>(up) {
+                    return compute_block_mesh(&block, &recipe);
+                }
+                let geometry: GeometryPayload = serde_json::from_slice(up)
+                    .map_err(|e| fail(Stage::Mesh, format!("geometry payload: {e}")))?;
                 compute_mesh(&geometry, &recipe).map(|(p, _)| p)
             }
-            Stage::Solve => Err(fail(Stage::Solve, "not implemented in this version")),
+            (Stage::Solve, _) => {
+                let recipe: BlockSolveRecipe = from_params(stage)?;
+                let hex: HexMesh = serde_json::from_slice(upstream.unwrap_or_default())
+                    .map_err(|e| fail(Stage::Solve, format!("mesh payload: {e}")))?;
+                compute_block_solve(&hex, &recipe)
+            }
         }
     }
+}
+
+fn from_params<T: serde::de::DeserializeOwned>(stage: &PlannedStage) -> Result<T, StageError> {
+    serde_json::from_value(stage.params.clone())
+        .map_err(|e| fail(stage.stage, format!("parameters: {e}")))
 }
 
 /// What the geometry stage hands to the mesh stage: its recipe and the fits
@@ -328,4 +370,412 @@ pub fn export_vtu(
         written.push(path);
     }
     Ok(written)
+}
+
+// ---------------------------------------------------------------- blocks
+
+/// The geometry of a layered block (mm).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlockRecipe {
+    /// Width, depth and layer thicknesses (element size and layers unused here).
+    pub block: BlockDims,
+}
+
+/// Block dimensions (mm).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BlockDims {
+    /// Extent in x.
+    pub width: f64,
+    /// Extent in y.
+    pub depth: f64,
+    /// Cartilage thickness.
+    pub cartilage_thickness: f64,
+    /// Bone thickness.
+    pub bone_thickness: f64,
+}
+
+/// The geometry recipe of a block case.
+pub fn block_recipe(case: &Case) -> BlockRecipe {
+    let mm = |k: &str, d: f64| case.specimen.number(k).unwrap_or(d) * MM;
+    BlockRecipe {
+        block: BlockDims {
+            width: mm("width", 10e-3),
+            depth: mm("depth", 10e-3),
+            cartilage_thickness: mm("cartilage_thickness", 2e-3),
+            bone_thickness: mm("bone_thickness", 2e-3),
+        },
+    }
+}
+
+fn compute_block_mesh(block: &BlockRecipe, recipe: &MeshRecipe) -> Result<Product, StageError> {
+    let d = block.block;
+    let hex = mesh::block::mesh_block(&mesh::block::BlockParams {
+        width: d.width,
+        depth: d.depth,
+        bone_thickness: d.bone_thickness,
+        cartilage_thickness: d.cartilage_thickness,
+        element_size: recipe.mesh.element_size,
+        cartilage_layers: recipe.mesh.cartilage_layers,
+        bone_layers: recipe.mesh.bone_layers,
+    })
+    .map_err(|e| fail(Stage::Mesh, e))?;
+    let q = mesh::quality::check_quality(&hex).map_err(|e| fail(Stage::Mesh, e))?;
+    let mut m = Metrics::new();
+    m.insert("elements".into(), hex.elements.len() as f64);
+    m.insert("nodes".into(), hex.nodes.len() as f64);
+    m.insert("cartilage_elements".into(), hex.cartilage_elements() as f64);
+    m.insert("min_scaled_jacobian".into(), q.min_scaled_jacobian);
+    m.insert("max_aspect_ratio".into(), q.max_aspect_ratio);
+    Ok(Product {
+        summary: json!({"quality": q}),
+        metrics: m,
+        payload: serde_json::to_vec(&hex).map_err(|e| fail(Stage::Mesh, e))?,
+    })
+}
+
+/// A material law in solver units (MPa), with the element formulation it needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum MaterialLaw {
+    /// Compressible (coupled) neo-Hookean.
+    NeoHookean {
+        /// Shear modulus, MPa.
+        g: f64,
+        /// Bulk modulus, MPa.
+        k: f64,
+    },
+    /// Nearly incompressible neo-Hookean: uncoupled, penalty bulk modulus
+    /// K = 1000 G, mean-dilatation elements.
+    NeoHookeanIncompressible {
+        /// Shear modulus, MPa.
+        g: f64,
+        /// Penalty bulk modulus, MPa.
+        k: f64,
+    },
+    /// St Venant–Kirchhoff.
+    Elastic {
+        /// Young's modulus, MPa.
+        e: f64,
+        /// Poisson's ratio.
+        nu: f64,
+    },
+    /// Rigid (held fixed in a block test).
+    Rigid,
+}
+
+/// Penalty ratio K/G used for `incompressible` neo-Hookean materials
+/// (volume error J - 1 is about p/K, reported as `max_volume_change`).
+pub const INCOMPRESSIBLE_BULK_RATIO: f64 = 1000.0;
+
+/// The law of a material entity in MPa.
+pub fn material_law(m: &Entity) -> MaterialLaw {
+    let mpa = |k: &str| m.number(k).map(|v| v * 1e-6);
+    match m.kind.as_str() {
+        "neo_hookean" => {
+            let g = mpa("G").unwrap_or(0.0);
+            if m.flag("incompressible") {
+                MaterialLaw::NeoHookeanIncompressible {
+                    g,
+                    k: INCOMPRESSIBLE_BULK_RATIO * g,
+                }
+            } else if let Some(k) = mpa("K") {
+                MaterialLaw::NeoHookean { g, k }
+            } else {
+                let nu = m.number("nu").unwrap_or(0.3);
+                MaterialLaw::NeoHookean {
+                    g,
+                    k: 2.0 * g * (1.0 + nu) / (3.0 * (1.0 - 2.0 * nu)),
+                }
+            }
+        }
+        "elastic" => MaterialLaw::Elastic {
+            e: mpa("E").unwrap_or(0.0),
+            nu: m.number("nu").unwrap_or(0.3),
+        },
+        _ => MaterialLaw::Rigid,
+    }
+}
+
+/// How the top of a block is loaded (mm, MPa).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum BlockLoading {
+    /// Top face moved down by this much (mm).
+    Displacement(f64),
+    /// Uniform pressure on the top face (MPa), dead load.
+    Pressure(f64),
+}
+
+/// Everything the block solve needs besides the mesh.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlockSolveRecipe {
+    /// Cartilage law.
+    pub cartilage: MaterialLaw,
+    /// Bone law.
+    pub bone: MaterialLaw,
+    /// Lateral faces held in their normal direction.
+    pub confined: bool,
+    /// The load.
+    pub loading: BlockLoading,
+    /// Newton settings (defaults of `fe::SolverSettings` with the study's tolerance).
+    pub settings: crate::fe::SolverSettings,
+}
+
+/// The solve recipe of a block case, or why it cannot be solved.
+pub fn block_solve_recipe(case: &Case) -> Result<BlockSolveRecipe, String> {
+    let material = |key: &str| {
+        let name = case.specimen.text(key).unwrap_or("");
+        case.material(name)
+            .map(material_law)
+            .ok_or_else(|| format!("material `{name}` is not defined"))
+    };
+    let height = (case.specimen.number("cartilage_thickness").unwrap_or(2e-3)
+        + case.specimen.number("bone_thickness").unwrap_or(2e-3))
+        * MM;
+    let l = &case.load;
+    let loading = if let Some(d) = l.number("displacement") {
+        BlockLoading::Displacement(d * MM)
+    } else if let Some(e) = l.number("strain") {
+        BlockLoading::Displacement(e * height)
+    } else if let Some(p) = l.number("pressure") {
+        BlockLoading::Pressure(p * 1e-6)
+    } else {
+        return Err(format!("load `{}` gives no compression", l.name));
+    };
+    let mut settings = crate::fe::SolverSettings::default();
+    if let Some(t) = case.solver.number("tolerance") {
+        settings.residual_tol = t;
+    }
+    if let Some(n) = case.solver.number("max_iterations") {
+        settings.max_iterations = n as usize;
+    }
+    if let Some(n) = case.solver.number("load_steps") {
+        settings.initial_step = 1.0 / n.max(1.0);
+    }
+    Ok(BlockSolveRecipe {
+        cartilage: material("cartilage")?,
+        bone: material("bone")?,
+        confined: case.variant.kind == "confined",
+        loading,
+        settings,
+    })
+}
+
+fn fe_block(
+    name: &str,
+    elements: Vec<[usize; 8]>,
+    law: &MaterialLaw,
+    rigid_body: usize,
+) -> crate::fe::ElementBlock {
+    use crate::fe::{Formulation, Material};
+    let (material, formulation) = match *law {
+        MaterialLaw::NeoHookean { g, k } => (
+            Material::NeoHookean {
+                bulk_modulus: k,
+                shear_modulus: g,
+            },
+            Formulation::Displacement,
+        ),
+        MaterialLaw::NeoHookeanIncompressible { g, k } => (
+            Material::NeoHookeanUncoupled {
+                shear_modulus: g,
+                bulk_modulus: k,
+            },
+            Formulation::MeanDilatation,
+        ),
+        MaterialLaw::Elastic { e, nu } => (
+            Material::StVenantKirchhoff {
+                youngs_modulus: e,
+                poisson_ratio: nu,
+            },
+            Formulation::Displacement,
+        ),
+        MaterialLaw::Rigid => (
+            Material::Rigid { body: rigid_body },
+            Formulation::Displacement,
+        ),
+    };
+    crate::fe::ElementBlock {
+        name: name.to_string(),
+        elements,
+        material,
+        formulation,
+        modulus_scale: None,
+    }
+}
+
+/// Build the FE model of a block compression case (mm, N, MPa).
+pub fn block_model(hex: &HexMesh, r: &BlockSolveRecipe) -> Result<crate::fe::Model, StageError> {
+    use crate::fe::{
+        FacePressure, Model, PrescribedDisplacement, PressureKind, RigidBody, RotationBc,
+    };
+    let set = |name: &str| {
+        hex.node_sets
+            .get(name)
+            .cloned()
+            .ok_or_else(|| fail(Stage::Solve, format!("mesh has no node set `{name}`")))
+    };
+    let mut bone = Vec::new();
+    let mut cart = Vec::new();
+    for (e, conn) in hex.elements.iter().enumerate() {
+        if hex
+            .parts
+            .get(hex.element_part[e])
+            .is_some_and(|p| p.kind == mesh::PartKind::Cartilage)
+        {
+            cart.push(*conn);
+        } else {
+            bone.push(*conn);
+        }
+    }
+    let n_bone = bone.len();
+    let mut model = Model {
+        nodes: hex.nodes.clone(),
+        blocks: vec![
+            fe_block("bone", bone, &r.bone, 0),
+            fe_block("cartilage", cart, &r.cartilage, 0),
+        ],
+        ..Model::default()
+    };
+    if r.bone == MaterialLaw::Rigid {
+        let mut body = RigidBody::new("bone", [0.0; 3]);
+        body.translation = [Some(0.0); 3];
+        body.rotation = RotationBc::Prescribed([0.0; 3]);
+        model.rigid_bodies.push(body);
+    }
+    let mut fix = |node: usize, component: usize, value: f64| {
+        model.prescribed.push(PrescribedDisplacement {
+            node,
+            component,
+            value,
+        });
+    };
+    let bottom = set("bottom")?;
+    if r.bone != MaterialLaw::Rigid {
+        for &n in &bottom {
+            fix(n, 2, 0.0);
+        }
+        if r.confined {
+            for &n in &set("x_min")? {
+                fix(n, 0, 0.0);
+            }
+            for &n in &set("y_min")? {
+                fix(n, 1, 0.0);
+            }
+        } else {
+            // Frictionless base: remove the in-plane rigid motions only.
+            let corner = bottom[0];
+            let next = *bottom.get(1).unwrap_or(&corner);
+            fix(corner, 0, 0.0);
+            fix(corner, 1, 0.0);
+            fix(next, 1, 0.0);
+        }
+    }
+    if r.confined {
+        // x_min / y_min are fixed above (or rigid); the far faces too.
+        for &n in &set("x_max")? {
+            if !hex.node_sets["bottom"].contains(&n) || r.bone != MaterialLaw::Rigid {
+                fix(n, 0, 0.0);
+            }
+        }
+        for &n in &set("y_max")? {
+            fix(n, 1, 0.0);
+        }
+        if r.bone == MaterialLaw::Rigid {
+            for &n in &set("x_min")? {
+                fix(n, 0, 0.0);
+            }
+            for &n in &set("y_min")? {
+                fix(n, 1, 0.0);
+            }
+        }
+    }
+    match r.loading {
+        BlockLoading::Displacement(d) => {
+            for &n in &set("top")? {
+                fix(n, 2, -d);
+            }
+        }
+        BlockLoading::Pressure(p) => {
+            let faces = hex
+                .face_sets
+                .get("top")
+                .ok_or_else(|| fail(Stage::Solve, "mesh has no face set `top`"))?;
+            for &(e, f) in faces {
+                model.pressures.push(FacePressure {
+                    block: 1,
+                    element: e - n_bone,
+                    face: f as usize,
+                    pressure: p,
+                    kind: PressureKind::Dead,
+                });
+            }
+        }
+    }
+    // Rigid-bone nodes are tied to the body: drop prescriptions on them.
+    if r.bone == MaterialLaw::Rigid {
+        let tied: std::collections::BTreeSet<usize> =
+            model.blocks[0].elements.iter().flatten().copied().collect();
+        model.prescribed.retain(|p| !tied.contains(&p.node));
+    }
+    model.prescribed.sort_by_key(|p| (p.node, p.component));
+    model.prescribed.dedup_by_key(|p| (p.node, p.component));
+    Ok(model)
+}
+
+/// The solve stage of a block: displacements, reaction, stiffness.
+pub fn compute_block_solve(hex: &HexMesh, r: &BlockSolveRecipe) -> Result<Product, StageError> {
+    let model = block_model(hex, r)?;
+    let mut sol = crate::fe::solve(&model, &r.settings, None).map_err(|e| fail(Stage::Solve, e))?;
+    // Wall times are not results: keep them out of the cached entry.
+    for it in &mut sol.history.iterations {
+        it.t_assembly = 0.0;
+        it.t_symbolic = 0.0;
+        it.t_numeric = 0.0;
+        it.t_solve = 0.0;
+    }
+    sol.history.t_symbolic = 0.0;
+    sol.history.t_pattern = 0.0;
+    sol.history.t_predictor = 0.0;
+    sol.history.t_line_search = 0.0;
+    let top = &hex.node_sets["top"];
+    let uz: f64 =
+        top.iter().map(|&n| -sol.displacements[n][2]).sum::<f64>() / top.len().max(1) as f64;
+    let force = match r.loading {
+        BlockLoading::Displacement(_) => {
+            top.iter().map(|&n| sol.reactions[n][2]).sum::<f64>().abs()
+        }
+        BlockLoading::Pressure(p) => {
+            let (x0, x1, y0, y1) = hex
+                .nodes
+                .iter()
+                .fold((f64::MAX, f64::MIN, f64::MAX, f64::MIN), |a, x| {
+                    (a.0.min(x[0]), a.1.max(x[0]), a.2.min(x[1]), a.3.max(x[1]))
+                });
+            p * (x1 - x0) * (y1 - y0)
+        }
+    };
+    let cart_block = &model.blocks[1];
+    let n_bone = model.blocks[0].elements.len();
+    let max_dv = (0..cart_block.elements.len())
+        .map(|e| (sol.elements[n_bone + e].volume_ratio - 1.0).abs())
+        .fold(0.0, f64::max);
+    let iterations = sol.history.iterations.len();
+    let mut m = Metrics::new();
+    m.insert("reaction_force".into(), force);
+    m.insert("top_displacement".into(), uz / MM);
+    m.insert(
+        "apparent_stiffness".into(),
+        if uz > 0.0 { force / (uz / MM) } else { 0.0 },
+    );
+    m.insert("max_volume_change".into(), max_dv);
+    m.insert("newton_iterations".into(), iterations as f64);
+    Ok(Product {
+        summary: json!({
+            "newton_iterations": iterations,
+            "load_steps": sol.history.steps.len(),
+            "residual_norms": sol.history.iterations.iter().map(|i| i.residual_norm).collect::<Vec<_>>(),
+            "symbolic_factorizations": sol.history.symbolic_factorizations,
+        }),
+        metrics: m,
+        payload: serde_json::to_vec(&sol).map_err(|e| fail(Stage::Solve, e))?,
+    })
 }

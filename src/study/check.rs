@@ -195,6 +195,41 @@ impl Checker {
                 }
             }
         }
+        // Variants and loads must fit every specimen they will be combined with.
+        for (kw, list) in [("variant", &variants), ("load", &loads)] {
+            for e in list.iter() {
+                let ok = schema::applies_to(kw, &e.kind);
+                for s in &specimens {
+                    if !ok.contains(&s.kind.as_str()) {
+                        self.err(
+                            Diagnostic::new(format!("{kw} kind `{}` does not apply to specimen `{}`", e.kind, s.name), e.span)
+                                .expected(format!("`{}` applies to: {}", e.kind, ok.join(", ")))
+                                .hint(format!("specimen `{}` is a `{}`; cases combine every specimen with every {kw}", s.name, s.kind)),
+                        );
+                    }
+                }
+            }
+        }
+        // Compression loads need exactly one of displacement, strain, pressure.
+        for l in loads.iter().filter(|l| l.kind == "compression") {
+            let n = ["displacement", "strain", "pressure"]
+                .iter()
+                .filter(|k| l.params.contains_key(**k))
+                .count();
+            if n != 1 {
+                self.err(
+                    Diagnostic::new(
+                        format!(
+                            "load `{}` needs exactly one of `displacement`, `strain`, `pressure`",
+                            l.name
+                        ),
+                        l.span,
+                    )
+                    .expected(format!("{n} given"))
+                    .hint("for example `strain = 10 %`"),
+                );
+            }
+        }
         // %BW loads need every specimen to have a body weight.
         if loads
             .iter()
@@ -474,7 +509,7 @@ impl Checker {
                     .hint("for an incompressible neo-Hookean material write `incompressible`"),
             );
         }
-        if kw == "load" {
+        if kw == "load" && kind != "compression" {
             let has_force = p.contains_key("force") || p.contains_key("force_bw");
             let has_mag = p.contains_key("magnitude") || p.contains_key("magnitude_bw");
             let has_dir = p.contains_key("direction");

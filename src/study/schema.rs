@@ -168,11 +168,25 @@ pub const BLOCKS: &[BlockSpec] = &[
         keyword: "specimen",
         named: true,
         repeated: true,
-        kinds: &[KindSpec {
-            name: "synthetic_hip",
-            doc: "a seeded synthetic hip: femoral head and acetabulum with cartilage",
-            fields: HIP_FIELDS,
-        }],
+        kinds: &[
+            KindSpec {
+                name: "synthetic_hip",
+                doc: "a seeded synthetic hip: femoral head and acetabulum with cartilage",
+                fields: HIP_FIELDS,
+            },
+            KindSpec {
+                name: "layered_block",
+                doc: "a cartilage layer bonded on a bone layer, for compression tests",
+                fields: &[
+                    def("width", Number(D::LENGTH), 10e-3),
+                    def("depth", Number(D::LENGTH), 10e-3),
+                    def("cartilage_thickness", Number(D::LENGTH), 2e-3),
+                    def("bone_thickness", Number(D::LENGTH), 2e-3),
+                    req("cartilage", MaterialRef),
+                    req("bone", MaterialRef),
+                ],
+            },
+        ],
     },
     BlockSpec {
         keyword: "material",
@@ -236,6 +250,16 @@ pub const BLOCKS: &[BlockSpec] = &[
                 doc: "best-fit rotational conchoid bone, constant thickness (Model 5)",
                 fields: VARIANT_THICKNESS,
             },
+            KindSpec {
+                name: "unconfined",
+                doc: "block compression with free lateral faces",
+                fields: &[],
+            },
+            KindSpec {
+                name: "confined",
+                doc: "block compression with lateral faces held in their normal direction",
+                fields: &[],
+            },
         ],
     },
     BlockSpec {
@@ -262,6 +286,15 @@ pub const BLOCKS: &[BlockSpec] = &[
                 name: "static",
                 doc: "a static load of given force",
                 fields: LOAD_FIELDS,
+            },
+            KindSpec {
+                name: "compression",
+                doc: "block compression: a top displacement, a nominal strain or a top pressure",
+                fields: &[
+                    opt("displacement", Number(D::LENGTH)),
+                    opt("strain", Number(D::NONE)),
+                    opt("pressure", Number(D::PRESSURE)),
+                ],
             },
         ],
     },
@@ -309,4 +342,13 @@ pub fn keywords() -> impl Iterator<Item = &'static str> {
         .iter()
         .map(|b| b.keyword)
         .chain(["sweep", "output", "claim"])
+}
+
+/// The specimen kinds a variant or load kind applies to.
+pub fn applies_to(keyword: &str, kind: &str) -> &'static [&'static str] {
+    match (keyword, kind) {
+        ("variant", "unconfined" | "confined") | ("load", "compression") => &["layered_block"],
+        ("variant", _) | ("load", _) => &["synthetic_hip"],
+        _ => &[],
+    }
 }

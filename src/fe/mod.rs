@@ -1,0 +1,289 @@
+//! Finite-element solver core of arthro: large-deformation hyperelastic
+//! hexahedra, rigid bodies with kinematic coupling, Newton–Raphson with line
+//! search and automatic load stepping, faer sparse Cholesky, CalculiX export.
+//!
+//! Unit-agnostic (any consistent system); tests and docs use mm–N–MPa.
+//!
+//! Entry point: [`solve`] (or [`solve_with`] for extra residual/tangent
+//! terms such as contact, see [`Contribution`]).
+
+// Index loops mirror the tensor index notation of the formulas.
+#![allow(clippy::needless_range_loop)]
+
+pub mod assembly;
+pub mod element;
+pub mod export;
+pub mod kernel;
+pub mod linear;
+pub mod material;
+pub mod mesh;
+pub mod model;
+pub mod newton;
+pub mod rigid;
+
+pub use assembly::{Contribution, LocalBlock, StateView};
+pub use linear::FactorKind;
+pub use material::Material;
+pub use model::{
+    ElementBlock, FacePressure, Formulation, Model, NodalForce, PrescribedDisplacement,
+    PressureKind, RigidBody, RotationBc,
+};
+pub use newton::{solve, solve_with};
+
+use serde::{Deserialize, Serialize};
+
+/// Errors in the model or during assembly/solution that are not
+/// convergence failures.
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
+pub enum FeError {
+    /// Bad connectivity, coordinates or mesh topology.
+    #[error("invalid mesh: {0}")]
+    InvalidMesh(String),
+    /// Inadmissible material parameters or material/formulation mismatch.
+    #[error("invalid material: {0}")]
+    InvalidMaterial(String),
+    /// Inconsistent boundary conditions, loads or rigid-body definitions.
+    #[error("invalid boundary condition: {0}")]
+    InvalidBoundaryCondition(String),
+    /// An element has a non-positive Jacobian (reference or current).
+    #[error("inverted element {element} (jacobian {jacobian})")]
+    InvertedElement {
+        /// Global element index (blocks in order); `usize::MAX` if unknown.
+        element: usize,
+        /// Offending Jacobian determinant.
+        jacobian: f64,
+    },
+    /// Failure inside the sparse linear solver (singular matrix, memory).
+    #[error("linear solver: {0}")]
+    LinearSolver(String),
+    /// Inadmissible solver settings.
+    #[error("invalid solver settings: {0}")]
+    InvalidSettings(String),
+    /// Parse or I/O error in import/export.
+    #[error("i/o: {0}")]
+    Io(String),
+}
+
+/// Error returned by [`solve`].
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
+pub enum SolveError {
+    /// The model is invalid (detected before any iteration).
+    #[error("invalid model: {0}")]
+    InvalidModel(FeError),
+    /// Newton failed even with the smallest allowed load step.
+    #[error(
+        "no convergence at load factor {} (step {}): {}",
+        .0.load_factor, .0.step_size, .0.reason
+    )]
+    NotConverged(Box<NonConvergence>),
+    /// Unrecoverable numerical failure (e.g. singular tangent).
+    #[error("numerical failure: {0}")]
+    Numerical(FeError),
+}
+
+/// Diagnostics carried by [`SolveError::NotConverged`].
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct NonConvergence {
+    /// Last converged load factor λ.
+    pub load_factor: f64,
+    /// Size of the last attempted load increment.
+    pub step_size: f64,
+    /// Why the last attempt failed.
+    pub reason: String,
+    /// Full iteration history including the failed attempts.
+    pub history: SolveHistory,
+    /// Displacements of the last converged state.
+    pub last_converged_displacements: Vec<[f64; 3]>,
+}
+
+/// Tolerances and load-stepping controls of the Newton solver.
+///
+/// Convergence of an iteration k requires all three (FEBio-like) tests:
+/// * residual: ‖R_k‖ ≤ `residual_tol`·max(‖R_0‖, ‖f_int‖) or ‖R_k‖ ≤ `residual_abs_tol`,
+/// * displacement: ‖δu_k‖ ≤ `displacement_tol`·‖Δu_step‖,
+/// * energy: |δu_k·R_k| ≤ `energy_tol`·|δu_0·R_0|,
+///
+/// where R_0, δu_0 belong to the first iteration of the load step. The
+/// defaults (1e-8, 1e-10, 1e-8, 1e-14) are tight because Newton converges
+/// quadratically; they cost typically one extra iteration over FEBio's.
+/// A residual below 1e-13·‖f_int‖ is accepted as converged regardless.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct SolverSettings {
+    /// Initial load increment Δλ.
+    pub initial_step: f64,
+    /// Smallest increment before giving up.
+    pub min_step: f64,
+    /// Largest increment.
+    pub max_step: f64,
+    /// Maximum Newton iterations per increment.
+    pub max_iterations: usize,
+    /// Grow the increment when a step converged within this many iterations.
+    pub easy_iterations: usize,
+    /// Growth factor on easy convergence.
+    pub grow_factor: f64,
+    /// Cut-back factor on divergence.
+    pub cutback_factor: f64,
+    /// Relative residual tolerance.
+    pub residual_tol: f64,
+    /// Absolute residual tolerance (force units).
+    pub residual_abs_tol: f64,
+    /// Relative displacement tolerance.
+    pub displacement_tol: f64,
+    /// Relative energy tolerance.
+    pub energy_tol: f64,
+    /// Enable the line search.
+    pub line_search: bool,
+    /// Line search accepts η when |δu·R(η)| ≤ this·|δu·R(0)|.
+    pub line_search_tol: f64,
+    /// Tasks for the numeric Cholesky factorisation: 1 = `Par::Seq`
+    /// (default); n > 1 = `Par::rayon(n)`, deterministic for a fixed n
+    /// whatever the pool size (see `tests/fe_determinism.rs`).
+    pub factor_threads: usize,
+    /// Elements per parallel chunk in assembly (memory/parallelism trade-off;
+    /// results do not depend on it).
+    pub assembly_chunk: usize,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            initial_step: 1.0,
+            min_step: 1e-4,
+            max_step: 1.0,
+            max_iterations: 20,
+            easy_iterations: 5,
+            grow_factor: 1.5,
+            cutback_factor: 0.5,
+            residual_tol: 1e-8,
+            residual_abs_tol: 1e-10,
+            displacement_tol: 1e-8,
+            energy_tol: 1e-14,
+            line_search: true,
+            line_search_tol: 0.9,
+            factor_threads: 1,
+            assembly_chunk: 2048,
+        }
+    }
+}
+
+/// Norms of one Newton iteration (recorded and passed to the progress callback).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct IterationReport {
+    /// Load step attempt number (0-based, counts failed attempts too).
+    pub attempt: usize,
+    /// Target load factor of this attempt.
+    pub load_factor: f64,
+    /// Iteration number within the attempt (0-based).
+    pub iteration: usize,
+    /// ‖R‖ before the update.
+    pub residual_norm: f64,
+    /// ‖δu‖ of the update (after line search scaling).
+    pub displacement_norm: f64,
+    /// |δu·R| before the update.
+    pub energy_norm: f64,
+    /// Line-search factor η.
+    pub line_search: f64,
+    /// Factorisation used.
+    pub factor: FactorKind,
+    /// True when the symbolic factorisation was (re)computed in this iteration.
+    pub symbolic_refactored: bool,
+    /// Seconds in assembly (residual + tangent) for this iteration.
+    pub t_assembly: f64,
+    /// Seconds in symbolic factorisation.
+    pub t_symbolic: f64,
+    /// Seconds in numeric factorisation.
+    pub t_numeric: f64,
+    /// Seconds in the triangular solves.
+    pub t_solve: f64,
+}
+
+/// Outcome of one load-step attempt.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct StepReport {
+    /// Attempt number.
+    pub attempt: usize,
+    /// Target load factor.
+    pub load_factor: f64,
+    /// Increment size.
+    pub step_size: f64,
+    /// Newton iterations used.
+    pub iterations: usize,
+    /// Converged or cut back.
+    pub converged: bool,
+    /// Failure reason if not converged.
+    pub message: String,
+}
+
+/// Full iteration history of a solve.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+pub struct SolveHistory {
+    /// All load-step attempts in order.
+    pub steps: Vec<StepReport>,
+    /// All Newton iterations in order.
+    pub iterations: Vec<IterationReport>,
+    /// Number of symbolic factorisations.
+    pub symbolic_factorizations: usize,
+    /// Number of numeric factorisations.
+    pub numeric_factorizations: usize,
+    /// Number of LDLT fallbacks.
+    pub ldlt_fallbacks: usize,
+    /// Seconds spent in symbolic factorisations (all of them, including
+    /// those triggered inside predictors).
+    pub t_symbolic: f64,
+    /// Seconds spent building sparsity patterns and scatter maps.
+    pub t_pattern: f64,
+    /// Seconds spent in load-step predictors (assembly, factorisation, solve).
+    pub t_predictor: f64,
+    /// Seconds spent in line-search residual evaluations.
+    pub t_line_search: f64,
+}
+
+/// State of a rigid body at the solution.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct RigidBodyState {
+    /// Translation u of the reference point.
+    pub translation: [f64; 3],
+    /// Rotation vector θ = log(R).
+    pub rotation_vector: [f64; 3],
+    /// Rotation matrix R (row-major).
+    pub rotation: [[f64; 3]; 3],
+    /// Force exerted by the body on the tied nodes (= Σ (f_int − f_ext) over tied nodes).
+    pub transmitted_force: [f64; 3],
+    /// Moment of that force about the current reference point.
+    pub transmitted_moment: [f64; 3],
+    /// Constraint reaction on the body's prescribed dofs
+    /// (transmitted minus applied load; ≈ 0 on free dofs).
+    pub reaction_force: [f64; 3],
+    /// Constraint reaction moment.
+    pub reaction_moment: [f64; 3],
+}
+
+/// Element-averaged results.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ElementResult {
+    /// Volume-averaged Cauchy stress (11, 22, 33, 12, 23, 13).
+    pub cauchy: [f64; 6],
+    /// Volume ratio v/V of the element.
+    pub volume_ratio: f64,
+    /// von Mises equivalent stress of `cauchy`.
+    pub von_mises: f64,
+}
+
+/// Result of [`solve`].
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Solution {
+    /// Nodal displacements (all nodes, including tied and prescribed).
+    pub displacements: Vec<[f64; 3]>,
+    /// Rigid body states, same order as `Model::rigid_bodies`.
+    pub rigid_bodies: Vec<RigidBodyState>,
+    /// Nodal reactions f_int − f_ext on prescribed components (0 elsewhere).
+    pub reactions: Vec<[f64; 3]>,
+    /// Per-element results, blocks in order (rigid blocks give zeros).
+    pub elements: Vec<ElementResult>,
+    /// Total stored strain energy of the deformable elements.
+    pub strain_energy: f64,
+    /// max |J − 1| over the element volume ratios of deformable elements.
+    pub max_volume_error: f64,
+    /// Iteration history.
+    pub history: SolveHistory,
+}

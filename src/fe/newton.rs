@@ -1,0 +1,627 @@
+//! Newton–Raphson with consistent tangent, secant line search on δu·R(η)
+//! and automatic load stepping (cut back on failure, grow on easy
+//! convergence). See [`super::SolverSettings`] for the convergence tests.
+
+use std::time::Instant;
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use super::assembly::{Assembler, Contribution, State};
+use super::kernel::hex8_stress;
+use super::linear::{CholeskySolver, FactorKind};
+use super::material::Material;
+use super::rigid::log_map;
+use super::{
+    ElementResult, FeError, IterationReport, Model, NonConvergence, RigidBodyState, Solution,
+    SolveError, SolveHistory, SolverSettings, StepReport,
+};
+
+/// Progress callback type: called after every Newton iteration.
+pub type Progress<'a> = Option<&'a (dyn Fn(&IterationReport) + Sync)>;
+
+/// Solves the static equilibrium of `model` for load factor 0 → 1.
+pub fn solve(
+    model: &Model,
+    settings: &SolverSettings,
+    progress: Progress<'_>,
+) -> Result<Solution, SolveError> {
+    solve_with(model, settings, &[], progress)
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn norm(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+fn bbox_diagonal(model: &Model) -> f64 {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in &model.nodes {
+        for i in 0..3 {
+            lo[i] = lo[i].min(p[i]);
+            hi[i] = hi[i].max(p[i]);
+        }
+    }
+    let d: f64 = (0..3).map(|i| (hi[i] - lo[i]).powi(2)).sum::<f64>().sqrt();
+    if d.is_finite() && d > 0.0 { d } else { 1.0 }
+}
+
+fn check_settings(s: &SolverSettings) -> Result<(), FeError> {
+    let pos = |v: f64| v.is_finite() && v > 0.0;
+    let ok = pos(s.initial_step)
+        && pos(s.min_step)
+        && pos(s.max_step)
+        && s.min_step <= s.max_step
+        && s.max_iterations > 0
+        && s.grow_factor >= 1.0
+        && s.cutback_factor > 0.0
+        && s.cutback_factor < 1.0
+        && s.residual_tol >= 0.0
+        && s.residual_abs_tol >= 0.0
+        && s.displacement_tol >= 0.0
+        && s.energy_tol >= 0.0
+        && pos(s.line_search_tol);
+    if ok {
+        Ok(())
+    } else {
+        Err(FeError::InvalidSettings(format!("{s:?}")))
+    }
+}
+
+/// Predicted state, reference residual norm, reference energy, increment.
+type Prediction = (State, f64, f64, Vec<f64>);
+
+enum StepFail {
+    /// Recoverable: cut the step back.
+    Retry(String),
+    /// Unrecoverable.
+    Fatal(FeError),
+}
+
+struct Ctx<'a, 'm> {
+    asm: Assembler<'m>,
+    solver: CholeskySolver,
+    settings: &'a SolverSettings,
+    extras: &'a [&'a dyn Contribution],
+    history: SolveHistory,
+    progress: Progress<'a>,
+    /// The held factorisation belongs to the last converged state.
+    factor_at_base: bool,
+    /// Bounding-box diagonal of the mesh (singularity detection).
+    length_scale: f64,
+}
+
+impl Ctx<'_, '_> {
+    fn emit(&mut self, r: IterationReport) {
+        if let Some(cb) = self.progress {
+            cb(&r);
+        }
+        self.history.iterations.push(r);
+    }
+
+    /// Residual-only evaluation for the line search: returns δu·R(η) or None
+    /// if the trial state is inadmissible.
+    fn line_value(
+        &mut self,
+        base: &State,
+        du: &[f64],
+        eta: f64,
+        lambda: f64,
+    ) -> Option<(State, f64)> {
+        let model = self.asm.model;
+        let trial = base.updated(model, &self.asm.map, du, eta);
+        match self.asm.assemble(&trial, lambda, false, self.extras) {
+            Ok((a, _)) => {
+                let s = dot(du, &a.r_eq);
+                if s.is_finite() {
+                    Some((trial, s))
+                } else {
+                    None
+                }
+            }
+            Err(_) => None,
+        }
+    }
+
+    /// Assembles residual and tangent, rebuilding the pattern and the
+    /// symbolic factorisation when the extra blocks' structure changed.
+    fn assemble_k(
+        &mut self,
+        state: &State,
+        lambda: f64,
+    ) -> Result<(super::assembly::Assembled, f64, bool), StepFail> {
+        let mut t_pre = 0.0;
+        let mut pre = false;
+        if self.asm.pattern.is_none() {
+            // first call: build the element pattern before assembling so the
+            // tangent is not assembled twice
+            let tp = Instant::now();
+            self.asm.build_pattern(&[]);
+            self.history.t_pattern += tp.elapsed().as_secs_f64();
+            let ts = Instant::now();
+            let pat =
+                self.asm.pattern.as_ref().ok_or_else(|| {
+                    StepFail::Fatal(FeError::LinearSolver("pattern missing".into()))
+                })?;
+            self.solver.analyze(&pat.csc).map_err(StepFail::Fatal)?;
+            t_pre = ts.elapsed().as_secs_f64();
+            self.history.t_symbolic += t_pre;
+            pre = true;
+        }
+        let (mut a, blocks) = self
+            .asm
+            .assemble(state, lambda, true, self.extras)
+            .map_err(|e| StepFail::Retry(e.to_string()))?;
+        let key: Vec<Vec<usize>> = blocks.iter().map(|b| b.dofs.clone()).collect();
+        let mut t_sym = 0.0;
+        let mut refactored = false;
+        if !self.asm.pattern_matches(&key) {
+            let tp = Instant::now();
+            self.asm.build_pattern(&key);
+            self.history.t_pattern += tp.elapsed().as_secs_f64();
+            let ts = Instant::now();
+            let pat =
+                self.asm.pattern.as_ref().ok_or_else(|| {
+                    StepFail::Fatal(FeError::LinearSolver("pattern missing".into()))
+                })?;
+            self.solver.analyze(&pat.csc).map_err(StepFail::Fatal)?;
+            t_sym = ts.elapsed().as_secs_f64();
+            self.history.t_symbolic += t_sym;
+            refactored = true;
+            a = self
+                .asm
+                .assemble(state, lambda, true, self.extras)
+                .map_err(|e| StepFail::Retry(e.to_string()))?
+                .0;
+        }
+        Ok((a, t_sym + t_pre, refactored || pre))
+    }
+
+    /// Linearised predictor for the increment λ_b → λ: solves
+    /// K δ = −[R(λ_b) + ∂R/∂λ Δλ], where ∂R/∂λ (prescribed motions and load
+    /// increments) is a one-sided difference with ε = 1e-3 Δλ (exact for
+    /// linear responses; the truncation error only affects the predictor). Without it a
+    /// prescribed displacement jump on nearly incompressible material
+    /// creates huge spurious pressures in the first iterate. Returns the
+    /// predicted state, or `None` if it is inadmissible.
+    fn predictor(
+        &mut self,
+        base: &State,
+        lambda_b: f64,
+        lambda: f64,
+    ) -> Result<Option<Prediction>, StepFail> {
+        let t0 = Instant::now();
+        let r = self.predictor_inner(base, lambda_b, lambda);
+        self.history.t_predictor += t0.elapsed().as_secs_f64();
+        r
+    }
+
+    fn predictor_inner(
+        &mut self,
+        base: &State,
+        lambda_b: f64,
+        lambda: f64,
+    ) -> Result<Option<Prediction>, StepFail> {
+        let model = self.asm.model;
+        let eps = 1e-3;
+        let rb = if self.factor_at_base {
+            self.asm
+                .assemble(base, lambda_b, false, self.extras)
+                .map_err(|e| StepFail::Retry(e.to_string()))?
+                .0
+        } else {
+            self.assemble_k(base, lambda_b)?.0
+        };
+        if !self.factor_at_base {
+            let pat =
+                self.asm.pattern.as_ref().ok_or_else(|| {
+                    StepFail::Fatal(FeError::LinearSolver("pattern missing".into()))
+                })?;
+            match self.solver.factorize(&pat.csc) {
+                Ok(_) => {}
+                Err(e) => {
+                    if self.history.steps.is_empty() {
+                        return Err(StepFail::Fatal(e));
+                    }
+                    return Ok(None);
+                }
+            }
+        }
+        let lam_e = lambda_b + eps * (lambda - lambda_b);
+        let mut pert = base.clone();
+        pert.set_prescribed(model, &self.asm.map, lam_e);
+        let (re, _) = self
+            .asm
+            .assemble(&pert, lam_e, false, self.extras)
+            .map_err(|e| StepFail::Retry(e.to_string()))?;
+        let mut d: Vec<f64> = rb
+            .r_eq
+            .iter()
+            .zip(&re.r_eq)
+            .map(|(b, e)| -(b + (e - b) / eps))
+            .collect();
+        let rhs_norm = norm(&d);
+        let rhs: Vec<f64> = d.clone();
+        if self.solver.solve_in_place(&mut d).is_err() {
+            return Ok(None);
+        }
+        let e_pred = dot(&d, &rhs).abs();
+        let mut trial = base.clone();
+        trial.set_prescribed(model, &self.asm.map, lambda);
+        let pred = trial.updated(model, &self.asm.map, &d, 1.0);
+        match self.asm.assemble(&pred, lambda, false, self.extras) {
+            Ok(_) => Ok(Some((pred, rhs_norm, e_pred, d))),
+            Err(_) => Ok(None),
+        }
+    }
+
+    fn step(
+        &mut self,
+        base: &State,
+        lambda_b: f64,
+        lambda: f64,
+        attempt: usize,
+    ) -> Result<(State, usize), StepFail> {
+        let model = self.asm.model;
+        let st = self.settings;
+        // reference norms of the step: those of the predictor's right-hand side
+        let n = self.asm.map.n_eq;
+        let (mut trial, r_ref, e_ref, mut step_u) = match self.predictor(base, lambda_b, lambda)? {
+            Some(p) => p,
+            None => {
+                let mut t = base.clone();
+                t.set_prescribed(model, &self.asm.map, lambda);
+                (t, 0.0, 0.0, vec![0.0; n])
+            }
+        };
+        let (mut r0, mut e0) = (0.0, 0.0);
+        for it in 0..st.max_iterations {
+            let t0 = Instant::now();
+            let (a, t_sym, refactored) = self.assemble_k(&trial, lambda)?;
+            let t_asm = t0.elapsed().as_secs_f64() - t_sym;
+            let rnorm = norm(&a.r_eq);
+            if !rnorm.is_finite() {
+                return Err(StepFail::Retry("non-finite residual".into()));
+            }
+            if it == 0 {
+                r0 = rnorm.max(r_ref);
+            }
+            if rnorm > 1e8 * r0.max(a.f_int_norm).max(f64::MIN_POSITIVE) {
+                return Err(StepFail::Retry(format!("residual diverged ({rnorm:e})")));
+            }
+            let tn = Instant::now();
+            let pat =
+                self.asm.pattern.as_ref().ok_or_else(|| {
+                    StepFail::Fatal(FeError::LinearSolver("pattern missing".into()))
+                })?;
+            let kind = match self.solver.factorize(&pat.csc) {
+                Ok(k) => k,
+                Err(e) => {
+                    if attempt == 0 && it == 0 && self.history.steps.is_empty() {
+                        return Err(StepFail::Fatal(e));
+                    }
+                    return Err(StepFail::Retry(e.to_string()));
+                }
+            };
+            if kind == FactorKind::Ldlt {
+                self.history.ldlt_fallbacks += 1;
+            }
+            let t_num = tn.elapsed().as_secs_f64();
+            let tsv = Instant::now();
+            let mut du: Vec<f64> = a.r_eq.iter().map(|v| -v).collect();
+            if let Err(e) = self.solver.solve_in_place(&mut du) {
+                return Err(StepFail::Retry(e.to_string()));
+            }
+            let t_solve = tsv.elapsed().as_secs_f64();
+            let du_max = du.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if du_max > 1e4 * self.length_scale {
+                let e = FeError::LinearSolver(format!(
+                    "stiffness matrix numerically singular (|du| = {du_max:e} vs model size {:e}); \
+                     check that every rigid-body mode is constrained",
+                    self.length_scale
+                ));
+                if attempt == 0 && it == 0 && self.history.steps.is_empty() {
+                    return Err(StepFail::Fatal(e));
+                }
+                return Err(StepFail::Retry(e.to_string()));
+            }
+            let s0 = dot(&du, &a.r_eq);
+            let energy = s0.abs();
+            if it == 0 {
+                e0 = energy.max(e_ref);
+            }
+            let dnorm = norm(&du);
+            let total: Vec<f64> = step_u.iter().zip(&du).map(|(a, b)| a + b).collect();
+            let tnorm = norm(&total);
+            let res_ok =
+                rnorm <= st.residual_tol * r0.max(a.f_int_norm) || rnorm <= st.residual_abs_tol;
+            let disp_ok = dnorm <= st.displacement_tol * tnorm || tnorm == 0.0;
+            let en_ok = energy <= st.energy_tol * e0 || energy == 0.0;
+            let floor = a.f_int_norm > 0.0 && rnorm <= 1e-13 * a.f_int_norm;
+            let mut report = IterationReport {
+                attempt,
+                load_factor: lambda,
+                iteration: it,
+                residual_norm: rnorm,
+                displacement_norm: dnorm,
+                energy_norm: energy,
+                line_search: 1.0,
+                factor: kind,
+                symbolic_refactored: refactored,
+                t_assembly: t_asm,
+                t_symbolic: t_sym,
+                t_numeric: t_num,
+                t_solve,
+            };
+            if (res_ok && disp_ok && en_ok && it > 0)
+                || floor
+                || (it == 0 && rnorm <= st.residual_abs_tol)
+            {
+                trial = trial.updated(model, &self.asm.map, &du, 1.0);
+                self.emit(report);
+                return Ok((trial, it + 1));
+            }
+            // line search / admissibility
+            let mut accepted: Option<(State, f64)> = None;
+            let mut eta = 1.0;
+            for _ in 0..8 {
+                if let Some(v) = self.line_value(&trial, &du, eta, lambda) {
+                    accepted = Some((v.0, eta));
+                    if st.line_search && v.1.abs() > st.line_search_tol * s0.abs() {
+                        // secant search for δu·R(η) = 0 on [0, η]
+                        let (mut e_prev, mut s_prev) = (0.0, s0);
+                        let (mut e_cur, mut s_cur) = (eta, v.1);
+                        let mut best = (v.1.abs(), eta);
+                        for _ in 0..5 {
+                            let denom = s_cur - s_prev;
+                            let mut e_new = if denom.abs() > 0.0 {
+                                e_cur - s_cur * (e_cur - e_prev) / denom
+                            } else {
+                                0.5 * e_cur
+                            };
+                            if !e_new.is_finite() {
+                                e_new = 0.5 * e_cur;
+                            }
+                            e_new = e_new.clamp(0.1, 1.0);
+                            match self.line_value(&trial, &du, e_new, lambda) {
+                                Some((_, s_new)) => {
+                                    if s_new.abs() < best.0 {
+                                        best = (s_new.abs(), e_new);
+                                    }
+                                    if s_new.abs() <= st.line_search_tol * s0.abs() {
+                                        break;
+                                    }
+                                    e_prev = e_cur;
+                                    s_prev = s_cur;
+                                    e_cur = e_new;
+                                    s_cur = s_new;
+                                }
+                                None => break,
+                            }
+                        }
+                        if best.1 != eta {
+                            eta = best.1;
+                            accepted = Some((trial.updated(model, &self.asm.map, &du, eta), eta));
+                        }
+                    }
+                    break;
+                }
+                eta *= 0.5;
+            }
+            let Some((next, eta)) = accepted else {
+                return Err(StepFail::Retry(format!(
+                    "iteration {it}: every trial update inverts an element"
+                )));
+            };
+            report.line_search = eta;
+            report.displacement_norm = eta * dnorm;
+            self.emit(report);
+            for (s, d) in step_u.iter_mut().zip(&du) {
+                *s += eta * d;
+            }
+            trial = next;
+        }
+        Err(StepFail::Retry(format!(
+            "no convergence in {} iterations",
+            st.max_iterations
+        )))
+    }
+}
+
+/// As [`solve`], with extra residual/tangent terms (e.g. contact) added at
+/// every assembly.
+pub fn solve_with(
+    model: &Model,
+    settings: &SolverSettings,
+    extras: &[&dyn Contribution],
+    progress: Progress<'_>,
+) -> Result<Solution, SolveError> {
+    model.validate().map_err(SolveError::InvalidModel)?;
+    check_settings(settings).map_err(SolveError::InvalidModel)?;
+    let asm = Assembler::new(model, settings.assembly_chunk).map_err(SolveError::InvalidModel)?;
+    let mut ctx = Ctx {
+        asm,
+        solver: CholeskySolver::with_threads(settings.factor_threads),
+        settings,
+        extras,
+        history: SolveHistory::default(),
+        progress,
+        factor_at_base: false,
+        length_scale: bbox_diagonal(model),
+    };
+    let mut state = State::new(model);
+    let mut lambda = 0.0f64;
+    let mut dl = settings.initial_step.min(settings.max_step);
+    let mut attempt = 0usize;
+    if ctx.asm.map.n_eq == 0 {
+        state.set_prescribed(model, &ctx.asm.map, 1.0);
+        lambda = 1.0;
+    }
+    while lambda < 1.0 - 1e-12 {
+        let target = if lambda + dl >= 1.0 - 1e-12 {
+            1.0
+        } else {
+            lambda + dl
+        };
+        let step = target - lambda;
+        match ctx.step(&state, lambda, target, attempt) {
+            Ok((s, iters)) => {
+                ctx.history.steps.push(StepReport {
+                    attempt,
+                    load_factor: target,
+                    step_size: step,
+                    iterations: iters,
+                    converged: true,
+                    message: String::new(),
+                });
+                state = s;
+                lambda = target;
+                ctx.factor_at_base = true;
+                if iters <= settings.easy_iterations {
+                    dl = (dl * settings.grow_factor).min(settings.max_step);
+                }
+            }
+            Err(StepFail::Fatal(e)) => return Err(SolveError::Numerical(e)),
+            Err(StepFail::Retry(msg)) => {
+                ctx.factor_at_base = false;
+                let iters = ctx
+                    .history
+                    .iterations
+                    .iter()
+                    .filter(|r| r.attempt == attempt)
+                    .count();
+                ctx.history.steps.push(StepReport {
+                    attempt,
+                    load_factor: target,
+                    step_size: step,
+                    iterations: iters,
+                    converged: false,
+                    message: msg.clone(),
+                });
+                dl = step * settings.cutback_factor;
+                if dl < settings.min_step {
+                    ctx.history.symbolic_factorizations = ctx.solver.symbolic_count;
+                    ctx.history.numeric_factorizations = ctx.solver.numeric_count;
+                    return Err(SolveError::NotConverged(Box::new(NonConvergence {
+                        load_factor: lambda,
+                        step_size: step,
+                        reason: msg,
+                        history: ctx.history,
+                        last_converged_displacements: state.u.clone(),
+                    })));
+                }
+            }
+        }
+        attempt += 1;
+    }
+    ctx.history.symbolic_factorizations = ctx.solver.symbolic_count;
+    ctx.history.numeric_factorizations = ctx.solver.numeric_count;
+    finish(model, ctx, state)
+}
+
+fn finish(model: &Model, mut ctx: Ctx<'_, '_>, state: State) -> Result<Solution, SolveError> {
+    let (a, _) = ctx
+        .asm
+        .assemble(&state, 1.0, false, ctx.extras)
+        .map_err(SolveError::Numerical)?;
+    let nn = model.nodes.len();
+    let map = &ctx.asm.map;
+    let mut reactions = vec![[0.0; 3]; nn];
+    for (i, k) in map.nodes.iter().enumerate() {
+        if let super::assembly::NodeKind::Free { eq, .. } = k {
+            for c in 0..3 {
+                if eq[c].is_none() {
+                    reactions[i][c] = a.r_full[3 * i + c];
+                }
+            }
+        }
+    }
+    let mut bodies = Vec::new();
+    for (b, rb) in model.rigid_bodies.iter().enumerate() {
+        let mut tf = Vector3::zeros();
+        let mut tm = Vector3::zeros();
+        for &s in &map.tied[b] {
+            let rs = Vector3::new(a.r_full[3 * s], a.r_full[3 * s + 1], a.r_full[3 * s + 2]);
+            tf += rs;
+            tm += state.arm(model, b, s).cross(&rs);
+        }
+        let r = state.body_r[b];
+        let th = log_map(&r);
+        let arr = |v: Vector3<f64>| [v[0], v[1], v[2]];
+        bodies.push(RigidBodyState {
+            translation: arr(state.body_t[b]),
+            rotation_vector: arr(th),
+            rotation: [
+                [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
+                [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
+                [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
+            ],
+            transmitted_force: arr(tf),
+            transmitted_moment: arr(tm),
+            reaction_force: arr(tf - Vector3::from(rb.force)),
+            reaction_moment: arr(tm - Vector3::from(rb.moment)),
+        });
+    }
+    let mut all = Vec::new();
+    for b in &model.blocks {
+        for (ei, conn) in b.elements.iter().enumerate() {
+            let scale = b.modulus_scale.as_ref().map_or(1.0, |s| s[ei]);
+            all.push((b, *conn, scale));
+        }
+    }
+    let elements: Vec<Result<ElementResult, FeError>> = all
+        .par_iter()
+        .enumerate()
+        .map(|(g, (b, conn, scale))| {
+            if matches!(b.material, Material::Rigid { .. }) {
+                return Ok(ElementResult {
+                    cauchy: [0.0; 6],
+                    volume_ratio: 1.0,
+                    von_mises: 0.0,
+                });
+            }
+            let (x0, x) = state.element_coords(model, conn);
+            let s =
+                hex8_stress(&x0, &x, &b.material, b.formulation, *scale).map_err(|e| match e {
+                    FeError::InvertedElement { jacobian, .. } => FeError::InvertedElement {
+                        element: g,
+                        jacobian,
+                    },
+                    o => o,
+                })?;
+            let c = s.cauchy;
+            let vm = (0.5
+                * ((c[0] - c[1]).powi(2) + (c[1] - c[2]).powi(2) + (c[2] - c[0]).powi(2))
+                + 3.0 * (c[3] * c[3] + c[4] * c[4] + c[5] * c[5]))
+                .sqrt();
+            Ok(ElementResult {
+                cauchy: c,
+                volume_ratio: s.volume_ratio,
+                von_mises: vm,
+            })
+        })
+        .collect();
+    let elements: Vec<ElementResult> = elements
+        .into_iter()
+        .collect::<Result<_, _>>()
+        .map_err(SolveError::Numerical)?;
+    let mut max_volume_error: f64 = 0.0;
+    for (e, (b, _, _)) in elements.iter().zip(all.iter()) {
+        if !matches!(b.material, Material::Rigid { .. }) {
+            max_volume_error = max_volume_error.max((e.volume_ratio - 1.0).abs());
+        }
+    }
+    Ok(Solution {
+        displacements: state.u.clone(),
+        rigid_bodies: bodies,
+        reactions,
+        elements,
+        strain_energy: a.energy,
+        max_volume_error,
+        history: ctx.history,
+    })
+}
