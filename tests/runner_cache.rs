@@ -256,6 +256,7 @@ impl Pipeline for Failing {
         &self,
         stage: &PlannedStage,
         _upstream: Option<&[u8]>,
+        _progress: &runner::Progress<'_>,
     ) -> Result<Product, StageError> {
         if stage.stage == Stage::Mesh && stage.params["variant"] == "sphere" {
             return Err(StageError {
@@ -326,4 +327,41 @@ fn only_selects_cases_by_glob() {
     );
     let err = runner::select_cases(&s, Some("nope/*")).unwrap_err();
     assert!(err.to_string().contains("matches no case"), "{err}");
+}
+
+#[test]
+fn a_material_change_recomputes_the_solve_only() {
+    let src = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/studies/block_compression.study"
+    ))
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let first = runner::run(&study(&src), &StandardPipeline, &opts(dir.path(), 2)).unwrap();
+    assert!(
+        first
+            .cases
+            .iter()
+            .all(|c| c.stages.iter().all(|s| s.status.ok()))
+    );
+    let changed = src.replace("G = 1.37 MPa", "G = 1.5 MPa");
+    let r = runner::run(&study(&changed), &StandardPipeline, &opts(dir.path(), 2)).unwrap();
+    for c in &r.cases {
+        for s in &c.stages {
+            let expect = if s.stage == Stage::Solve {
+                Status::Computed
+            } else {
+                Status::Hit
+            };
+            assert_eq!(s.status, expect, "{} {}", c.case.name, s.stage.name());
+        }
+    }
+    // The same modulus in GPa is the same key: nothing recomputed.
+    let same = changed.replace("G = 1.5 MPa", "G = 0.0015 GPa");
+    let r = runner::run(&study(&same), &StandardPipeline, &opts(dir.path(), 2)).unwrap();
+    assert!(
+        r.cases
+            .iter()
+            .all(|c| c.stages.iter().all(|s| s.status == Status::Hit))
+    );
 }

@@ -99,10 +99,17 @@ pub trait Pipeline: Sync {
     /// The chain of stages of a case, upstream first.
     fn plan(&self, case: &Case) -> Vec<StagePlan>;
     /// Compute one stage from its parameters and the payload of the stage
-    /// before it.
-    fn compute(&self, stage: &PlannedStage, upstream: Option<&[u8]>)
-    -> Result<Product, StageError>;
+    /// before it. `progress` takes short status lines (Newton iterations).
+    fn compute(
+        &self,
+        stage: &PlannedStage,
+        upstream: Option<&[u8]>,
+        progress: &Progress<'_>,
+    ) -> Result<Product, StageError>;
 }
+
+/// A sink for progress lines of a running stage.
+pub type Progress<'a> = dyn Fn(&str) + Sync + 'a;
 
 /// How a stage's result was obtained.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -410,7 +417,7 @@ pub fn run(
         let results: Vec<(Key, Done)> = pool.install(|| {
             todo.par_iter()
                 .map(|(key, node)| {
-                    let d = run_node(key, node, &done, &cache, pipeline, &warnings);
+                    let d = run_node(key, node, &done, &cache, pipeline, &warnings, &bar);
                     bar.inc(1);
                     (**key, d)
                 })
@@ -487,6 +494,7 @@ fn run_node(
     cache: &Cache,
     pipeline: &dyn Pipeline,
     warnings: &Mutex<Vec<String>>,
+    bar: &ProgressBar,
 ) -> Done {
     let t0 = Instant::now();
     let stage = node.planned.stage.name();
@@ -525,9 +533,11 @@ fn run_node(
             recomputed = true;
         }
     }
+    let progress = |line: &str| bar.set_message(format!("{stage}: {line}"));
     match pipeline.compute(
         &node.planned,
         upstream_payload.as_deref().map(|v| v.as_slice()),
+        &progress,
     ) {
         Ok(product) => {
             let entry = Entry {

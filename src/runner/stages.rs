@@ -201,6 +201,7 @@ impl super::Pipeline for StandardPipeline {
         &self,
         stage: &PlannedStage,
         upstream: Option<&[u8]>,
+        progress: &super::Progress<'_>,
     ) -> Result<Product, StageError> {
         match (stage.stage, stage.params.get("block").is_some()) {
             (Stage::Geometry, true) => {
@@ -226,7 +227,7 @@ impl super::Pipeline for StandardPipeline {
                 let recipe: BlockSolveRecipe = from_params(stage)?;
                 let hex: HexMesh = serde_json::from_slice(upstream.unwrap_or_default())
                     .map_err(|e| fail(Stage::Solve, format!("mesh payload: {e}")))?;
-                compute_block_solve(&hex, &recipe)
+                compute_block_solve(&hex, &recipe, progress)
             }
         }
     }
@@ -722,9 +723,20 @@ pub fn block_model(hex: &HexMesh, r: &BlockSolveRecipe) -> Result<crate::fe::Mod
 }
 
 /// The solve stage of a block: displacements, reaction, stiffness.
-pub fn compute_block_solve(hex: &HexMesh, r: &BlockSolveRecipe) -> Result<Product, StageError> {
+pub fn compute_block_solve(
+    hex: &HexMesh,
+    r: &BlockSolveRecipe,
+    progress: &super::Progress<'_>,
+) -> Result<Product, StageError> {
     let model = block_model(hex, r)?;
-    let mut sol = crate::fe::solve(&model, &r.settings, None).map_err(|e| fail(Stage::Solve, e))?;
+    let report = |it: &crate::fe::IterationReport| {
+        progress(&format!(
+            "load {:.3}, Newton iteration {}, |R| = {:.2e}",
+            it.load_factor, it.iteration, it.residual_norm
+        ))
+    };
+    let mut sol =
+        crate::fe::solve(&model, &r.settings, Some(&report)).map_err(|e| fail(Stage::Solve, e))?;
     // Wall times are not results: keep them out of the cached entry.
     for it in &mut sol.history.iterations {
         it.t_assembly = 0.0;
