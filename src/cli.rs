@@ -61,6 +61,9 @@ pub enum Command {
         /// Write one VTU file per case mesh into this folder (ParaView).
         #[arg(long)]
         vtu: Option<PathBuf>,
+        /// Write one CalculiX/Abaqus `.inp` deck per solvable case into this folder.
+        #[arg(long)]
+        inp: Option<PathBuf>,
         #[command(flatten)]
         run: RunArgs,
     },
@@ -130,7 +133,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode, String> {
         } => run_study(&file, &run, &runs_dir),
         Command::Show { file } => show(&file),
         Command::Cache { action, cache_dir } => cache(action, &cache_dir),
-        Command::Export { file, vtu, run } => export(&file, vtu.as_deref(), &run),
+        Command::Export { file, vtu, inp, run } => export(&file, vtu.as_deref(), inp.as_deref(), &run),
     }
 }
 
@@ -379,13 +382,23 @@ fn cache(action: CacheAction, dir: &Path) -> Result<ExitCode, String> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn export(file: &Path, vtu: Option<&Path>, args: &RunArgs) -> Result<ExitCode, String> {
+fn export(file: &Path, vtu: Option<&Path>, inp: Option<&Path>, args: &RunArgs) -> Result<ExitCode, String> {
     let (_, s) = load(file)?;
-    let Some(dir) = vtu else {
-        return Err("error: say what to export, e.g. `--vtu out/`".into());
-    };
+    if vtu.is_none() && inp.is_none() {
+        return Err("error: say what to export: `--vtu DIR` and/or `--inp DIR`".into());
+    }
     let opts = args.options();
-    let written = runner::stages::export_vtu(&s, &opts, dir).map_err(|e| format!("error: {e}"))?;
+    let mut written = Vec::new();
+    if let Some(dir) = vtu {
+        written.extend(runner::stages::export_vtu(&s, &opts, dir).map_err(|e| format!("error: {e}"))?);
+    }
+    if let Some(dir) = inp {
+        let (files, skipped) = runner::stages::export_inp(&s, &opts, dir).map_err(|e| format!("error: {e}"))?;
+        written.extend(files);
+        for (case, why) in skipped {
+            eprintln!("skipped {case}: {why}");
+        }
+    }
     for p in written {
         println!("wrote {}", p.display());
     }

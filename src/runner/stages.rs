@@ -791,3 +791,49 @@ pub fn compute_block_solve(
         payload: serde_json::to_vec(&sol).map_err(|e| fail(Stage::Solve, e))?,
     })
 }
+
+/// Write the FE model of every selected case that has one as a CalculiX
+/// `.inp` deck (`<case name with / as _>.inp`). Returns the files and the
+/// cases skipped with the reason.
+pub fn export_inp(
+    study: &crate::study::Study,
+    opts: &super::RunOptions,
+    dir: &Path,
+) -> Result<(Vec<PathBuf>, Vec<(String, String)>), String> {
+    let report = super::run(study, &StandardPipeline, opts).map_err(|e| e.to_string())?;
+    let cache = super::cache::Cache::new(&opts.cache_dir);
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut written = Vec::new();
+    let mut skipped = Vec::new();
+    for c in &report.cases {
+        let recipe = match c.case.specimen.kind.as_str() {
+            "layered_block" => block_solve_recipe(&c.case),
+            _ => Err("hip models need contact, which is not in this version".to_string()),
+        };
+        let recipe = match recipe {
+            Ok(r) => r,
+            Err(why) => {
+                skipped.push((c.case.name.clone(), why));
+                continue;
+            }
+        };
+        let Some(key) = c.stages.iter().find(|s| s.stage == Stage::Mesh).and_then(|s| s.key) else {
+            skipped.push((c.case.name.clone(), "no mesh".into()));
+            continue;
+        };
+        let super::cache::Lookup::Hit(entry) = cache.get("mesh", &key) else {
+            skipped.push((c.case.name.clone(), "mesh not in the cache".into()));
+            continue;
+        };
+        let hex: HexMesh = serde_json::from_slice(&entry.payload).map_err(|e| e.to_string())?;
+        let model = block_model(&hex, &recipe).map_err(|e| e.to_string())?;
+        let mut buf = Vec::new();
+        crate::fe::export::write_inp(&model, &mut buf).map_err(|e| e.to_string())?;
+        let path = dir.join(format!("{}.inp", c.case.name.replace('/', "_")));
+        let tmp = dir.join(format!(".partial-{}", std::process::id()));
+        std::fs::write(&tmp, &buf).map_err(|e| format!("{}: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, &path).map_err(|e| format!("{}: {e}", path.display()))?;
+        written.push(path);
+    }
+    Ok((written, skipped))
+}
