@@ -8,6 +8,7 @@
 //! tables and files.
 
 pub mod claims;
+pub mod dea;
 pub mod cli;
 pub mod fe;
 pub mod geometry;
