@@ -133,7 +133,12 @@ fn dispatch(cli: Cli) -> Result<ExitCode, String> {
         } => run_study(&file, &run, &runs_dir),
         Command::Show { file } => show(&file),
         Command::Cache { action, cache_dir } => cache(action, &cache_dir),
-        Command::Export { file, vtu, inp, run } => export(&file, vtu.as_deref(), inp.as_deref(), &run),
+        Command::Export {
+            file,
+            vtu,
+            inp,
+            run,
+        } => export(&file, vtu.as_deref(), inp.as_deref(), &run),
     }
 }
 
@@ -382,7 +387,12 @@ fn cache(action: CacheAction, dir: &Path) -> Result<ExitCode, String> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn export(file: &Path, vtu: Option<&Path>, inp: Option<&Path>, args: &RunArgs) -> Result<ExitCode, String> {
+fn export(
+    file: &Path,
+    vtu: Option<&Path>,
+    inp: Option<&Path>,
+    args: &RunArgs,
+) -> Result<ExitCode, String> {
     let (_, s) = load(file)?;
     if vtu.is_none() && inp.is_none() {
         return Err("error: say what to export: `--vtu DIR` and/or `--inp DIR`".into());
@@ -390,10 +400,12 @@ fn export(file: &Path, vtu: Option<&Path>, inp: Option<&Path>, args: &RunArgs) -
     let opts = args.options();
     let mut written = Vec::new();
     if let Some(dir) = vtu {
-        written.extend(runner::stages::export_vtu(&s, &opts, dir).map_err(|e| format!("error: {e}"))?);
+        written
+            .extend(runner::stages::export_vtu(&s, &opts, dir).map_err(|e| format!("error: {e}"))?);
     }
     if let Some(dir) = inp {
-        let (files, skipped) = runner::stages::export_inp(&s, &opts, dir).map_err(|e| format!("error: {e}"))?;
+        let (files, skipped) =
+            runner::stages::export_inp(&s, &opts, dir).map_err(|e| format!("error: {e}"))?;
         written.extend(files);
         for (case, why) in skipped {
             eprintln!("skipped {case}: {why}");

@@ -8,8 +8,8 @@
 //! tables and files.
 
 pub mod claims;
-pub mod dea;
 pub mod cli;
+pub mod dea;
 pub mod fe;
 pub mod geometry;
 pub mod language;

@@ -34,7 +34,11 @@ fn layer(spacing: f64, half: f64, m: f64, h: f64) -> Vec<Facet> {
     for i in 0..n {
         for j in 0..n {
             out.push(Facet {
-                centre: [-half + (i as f64 + 0.5) * spacing, -half + (j as f64 + 0.5) * spacing, 0.0],
+                centre: [
+                    -half + (i as f64 + 0.5) * spacing,
+                    -half + (j as f64 + 0.5) * spacing,
+                    0.0,
+                ],
                 area: spacing * spacing,
                 normal: [0.0, 0.0, 1.0],
                 stiffness: m / h,
@@ -54,10 +58,19 @@ fn rigid_paraboloid_on_springs_matches_the_elastic_foundation_solution() {
         let facets = layer(spacing, 5.0, m, h);
         let ind = Paraboloid { z0: 0.3, radius: r };
         let s = dea::solve(&facets, &ind, [0.0, 0.0, -p], 1e-12).unwrap();
-        let area: f64 = facets.iter().zip(&s.pressure).filter(|(_, q)| **q > 0.0).map(|(f, _)| f.area).sum();
+        let area: f64 = facets
+            .iter()
+            .zip(&s.pressure)
+            .filter(|(_, q)| **q > 0.0)
+            .map(|(f, _)| f.area)
+            .sum();
         let a = (area / std::f64::consts::PI).sqrt();
         let peak = s.pressure.iter().cloned().fold(0.0, f64::max);
-        assert!((s.contact_force[2] - p).abs() <= 1e-9 * p, "force balance {:?}", s.contact_force);
+        assert!(
+            (s.contact_force[2] - p).abs() <= 1e-9 * p,
+            "force balance {:?}",
+            s.contact_force
+        );
         // The pressure field is the closed form sampled at the facets.
         let d0 = -(ind.z0 + s.translation[2]);
         let worst = facets
@@ -73,13 +86,19 @@ fn rigid_paraboloid_on_springs_matches_the_elastic_foundation_solution() {
             "spacing {spacing}: a = {a:.4} (exact {a_exact:.4}), peak = {peak:.4} (exact {p0_exact:.4}), {} iterations",
             s.iterations
         );
-        errors.push(((a - a_exact).abs() / a_exact, (peak - p0_exact).abs() / p0_exact));
+        errors.push((
+            (a - a_exact).abs() / a_exact,
+            (peak - p0_exact).abs() / p0_exact,
+        ));
     }
     let (ea, ep) = errors[2];
     assert!(ea < 0.03, "contact radius error {ea}");
     assert!(ep < 0.01, "peak pressure error {ep}");
     // Refinement reduces the error.
-    assert!(errors[2].0 <= errors[0].0 + 1e-12 && errors[2].1 <= errors[0].1 + 1e-12, "{errors:?}");
+    assert!(
+        errors[2].0 <= errors[0].0 + 1e-12 && errors[2].1 <= errors[0].1 + 1e-12,
+        "{errors:?}"
+    );
 }
 
 #[test]
@@ -95,7 +114,8 @@ fn an_off_axis_load_moves_the_indenter_sideways_until_balanced() {
             let ph = 2.0 * std::f64::consts::PI * (j as f64 + 0.5) / n as f64;
             let d = [th.sin() * ph.cos(), th.sin() * ph.sin(), -th.cos()];
             let rr = rs + 0.05;
-            let area = rr * rr * th.sin() * (1.2 / n as f64) * (2.0 * std::f64::consts::PI / n as f64);
+            let area =
+                rr * rr * th.sin() * (1.2 / n as f64) * (2.0 * std::f64::consts::PI / n as f64);
             facets.push(Facet {
                 centre: [rr * d[0], rr * d[1], rr * d[2]],
                 area,
@@ -104,14 +124,18 @@ fn an_off_axis_load_moves_the_indenter_sideways_until_balanced() {
             });
         }
     }
-    let ball = dea::SphereIndenter { centre: [0.0; 3], radius: rs };
+    let ball = dea::SphereIndenter {
+        centre: [0.0; 3],
+        radius: rs,
+    };
     let load = [0.3, 0.0, -1.0];
     let scale = 1000.0 / (1.0f64 + 0.09).sqrt();
     let force = [load[0] * scale, 0.0, load[2] * scale];
     let s = dea::solve(&facets, &ball, force, 1e-10).unwrap();
-    for a in 0..3 {
-        assert!((s.contact_force[a] + force[a]).abs() < 1e-6, "{:?}", s.contact_force);
+    for (c, f) in s.contact_force.iter().zip(force) {
+        assert!((c + f).abs() < 1e-6, "{:?}", s.contact_force);
     }
+
     // Pressure-weighted centroid leans towards +x.
     let (mut wx, mut w) = (0.0, 0.0);
     for (f, p) in facets.iter().zip(&s.pressure) {

@@ -66,7 +66,9 @@ pub enum DeaError {
     #[error("no contact within {0} along the load direction")]
     NoContact(f64),
     /// Newton did not converge.
-    #[error("DEA Newton did not converge in {iterations} iterations (force residual {residual:.3e})")]
+    #[error(
+        "DEA Newton did not converge in {iterations} iterations (force residual {residual:.3e})"
+    )]
     NoConvergence {
         /// Iterations used.
         iterations: usize,
@@ -94,18 +96,29 @@ pub struct DeaSolution {
 
 /// Solve the equilibrium of a rigid indenter pushed by `force` onto the
 /// springs. `tolerance` is relative to |force|.
-pub fn solve(facets: &[Facet], indenter: &dyn Indenter, force: [f64; 3], tolerance: f64) -> Result<DeaSolution, DeaError> {
+pub fn solve(
+    facets: &[Facet],
+    indenter: &dyn Indenter,
+    force: [f64; 3],
+    tolerance: f64,
+) -> Result<DeaSolution, DeaError> {
     if facets.is_empty() {
         return Err(DeaError::Invalid("no facets".into()));
     }
     let load = norm(force);
     if !(load.is_finite() && load > 0.0) {
-        return Err(DeaError::Invalid("the applied force must be finite and non-zero".into()));
+        return Err(DeaError::Invalid(
+            "the applied force must be finite and non-zero".into(),
+        ));
     }
     for (i, f) in facets.iter().enumerate() {
         let finite = f.centre.iter().chain(&f.normal).all(|x| x.is_finite());
-        if !finite || !(f.area > 0.0 && f.stiffness > 0.0 && f.area.is_finite() && f.stiffness.is_finite()) {
-            return Err(DeaError::Invalid(format!("facet {i} has a non-finite or non-positive value")));
+        let positive =
+            f.area > 0.0 && f.stiffness > 0.0 && f.area.is_finite() && f.stiffness.is_finite();
+        if !(finite && positive) {
+            return Err(DeaError::Invalid(format!(
+                "facet {i} has a non-finite or non-positive value"
+            )));
         }
     }
     let dir = scale(force, 1.0 / load);
@@ -119,12 +132,12 @@ pub fn solve(facets: &[Facet], indenter: &dyn Indenter, force: [f64; 3], toleran
             pen.push(d);
             if d > 0.0 {
                 let p = fc.stiffness * d;
-                for a in 0..3 {
+                // d(penetration)/du = −n for a facet facing the indenter,
+                // so the tangent is Σ k A n nᵀ.
+                for (a, row) in k.iter_mut().enumerate() {
                     f[a] += p * fc.area * fc.normal[a];
-                    for b in 0..3 {
-                        // d(penetration)/du ≈ −n·(direction of the indenter's
-                        // outward normal) = −n for a facet facing it.
-                        k[a][b] += fc.stiffness * fc.area * fc.normal[a] * fc.normal[b];
+                    for (b, kab) in row.iter_mut().enumerate() {
+                        *kab += fc.stiffness * fc.area * fc.normal[a] * fc.normal[b];
                     }
                 }
             }
@@ -155,7 +168,11 @@ pub fn solve(facets: &[Facet], indenter: &dyn Indenter, force: [f64; 3], toleran
     }
     for _ in 0..60 {
         let mid = 0.5 * (lo + hi);
-        if along(mid) < load { lo = mid } else { hi = mid }
+        if along(mid) < load {
+            lo = mid
+        } else {
+            hi = mid
+        }
     }
     let mut u = scale(dir, 0.5 * (lo + hi));
     // Newton on the full translation, with a backtracking line search.

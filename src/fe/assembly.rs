@@ -834,6 +834,20 @@ impl<'m> Assembler<'m> {
         ))
     }
 
+    /// Reference coordinates of the node of every equation (NaN for
+    /// rigid-body equations), for geometric orderings.
+    pub fn eq_coords(&self) -> Vec<[f64; 3]> {
+        let mut c = vec![[f64::NAN; 3]; self.map.n_eq];
+        for (i, k) in self.map.nodes.iter().enumerate() {
+            if let NodeKind::Free { eq, .. } = k {
+                for e in eq.iter().flatten() {
+                    c[*e] = self.model.nodes[i];
+                }
+            }
+        }
+        c
+    }
+
     /// True if the current pattern was built for these extra groups.
     pub fn pattern_matches(&self, extra: &[Vec<usize>]) -> bool {
         self.pattern.as_ref().is_some_and(|p| p.extra_key == extra)

@@ -141,10 +141,41 @@ impl CholeskySolver {
     /// Symbolic analysis of the pattern of `a` (AMD ordering). Must be
     /// repeated only when the pattern changes.
     pub fn analyze(&mut self, a: &SymmetricCsc) -> Result<(), FeError> {
+        self.analyze_with(a, None)
+    }
+
+    /// Symbolic analysis with a caller-supplied fill-reducing ordering
+    /// (`fwd[new] = old`, e.g. from [`nested_dissection`]); `None` = AMD.
+    pub fn analyze_with(&mut self, a: &SymmetricCsc, fwd: Option<&[usize]>) -> Result<(), FeError> {
+        if let Some(f) = fwd {
+            let mut seen = vec![false; a.n];
+            if f.len() != a.n
+                || f.iter()
+                    .any(|&o| o >= a.n || std::mem::replace(&mut seen[o], true))
+            {
+                return Err(FeError::LinearSolver(
+                    "ordering is not a permutation".into(),
+                ));
+            }
+        }
+        let inv = fwd.map(|f| {
+            let mut inv = vec![0usize; f.len()];
+            for (new, &old) in f.iter().enumerate() {
+                inv[old] = new;
+            }
+            inv
+        });
+
+        let ord = match (fwd, inv.as_deref()) {
+            (Some(f), Some(i)) => {
+                SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(f, i, a.n))
+            }
+            _ => SymmetricOrdering::Amd,
+        };
         let sym = factorize_symbolic_cholesky(
             sym_ref(a),
             Side::Upper,
-            SymmetricOrdering::Amd,
+            ord,
             CholeskySymbolicParams::default(),
         )
         .map_err(|e| FeError::LinearSolver(format!("symbolic factorisation failed: {e:?}")))?;
@@ -264,6 +295,106 @@ impl CholeskySolver {
     }
 }
 
+/// Geometric nested-dissection ordering of the unknowns of `a`: the set is
+/// split at the median of its longest coordinate extent, the nodes of one
+/// half adjacent to the other half form the separator, which is numbered
+/// last; recursion down to 128 unknowns. `coords[i]` is the position of
+/// unknown i (non-finite = no position, numbered at the very end, e.g.
+/// rigid-body dofs). Returns `fwd` with `fwd[new] = old`.
+pub fn nested_dissection(a: &SymmetricCsc, coords: &[[f64; 3]]) -> Vec<usize> {
+    let n = a.n;
+    // full adjacency from the upper pattern
+    let mut deg = vec![0usize; n + 1];
+    for c in 0..n {
+        for &r in &a.row_idx[a.col_ptr[c]..a.col_ptr[c + 1]] {
+            if r != c {
+                deg[r] += 1;
+                deg[c] += 1;
+            }
+        }
+    }
+    let mut ptr = vec![0usize; n + 1];
+    for i in 0..n {
+        ptr[i + 1] = ptr[i] + deg[i];
+    }
+    let mut fill = ptr.clone();
+    let mut adj = vec![0usize; ptr[n]];
+    for c in 0..n {
+        for &r in &a.row_idx[a.col_ptr[c]..a.col_ptr[c + 1]] {
+            if r != c {
+                adj[fill[r]] = c;
+                fill[r] += 1;
+                adj[fill[c]] = r;
+                fill[c] += 1;
+            }
+        }
+    }
+    let ok = |i: usize| {
+        coords
+            .get(i)
+            .is_some_and(|p| p.iter().all(|v| v.is_finite()))
+    };
+    let mut order = Vec::with_capacity(n);
+    let free: Vec<usize> = (0..n).filter(|&i| ok(i)).collect();
+    let mut side = vec![0u8; n]; // scratch: 1 = left, 2 = right
+    let mut stack: Vec<(Vec<usize>, usize)> = Vec::new();
+    // iterative post-order: (set, state) — state 0 = split, 1 = emit separator
+    let mut seps: Vec<Vec<usize>> = Vec::new();
+    stack.push((free, 0));
+    while let Some((set, state)) = stack.pop() {
+        if state == 1 {
+            if let Some(s) = seps.pop() {
+                order.extend(s);
+            }
+            continue;
+        }
+        if set.len() <= 128 {
+            order.extend(set);
+            continue;
+        }
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for &i in &set {
+            for d in 0..3 {
+                lo[d] = lo[d].min(coords[i][d]);
+                hi[d] = hi[d].max(coords[i][d]);
+            }
+        }
+        let axis = (0..3)
+            .max_by(|&x, &y| (hi[x] - lo[x]).total_cmp(&(hi[y] - lo[y])))
+            .unwrap_or(0);
+        let mut sorted = set;
+        sorted.sort_by(|&x, &y| coords[x][axis].total_cmp(&coords[y][axis]).then(x.cmp(&y)));
+        let mid = sorted.len() / 2;
+        // keep unknowns with equal coordinate on the same side
+        let split = coords[sorted[mid]][axis];
+        let (mut left, mut right): (Vec<usize>, Vec<usize>) =
+            sorted.iter().partition(|&&i| coords[i][axis] < split);
+        if left.is_empty() || right.is_empty() {
+            left = sorted[..mid].to_vec();
+            right = sorted[mid..].to_vec();
+        }
+        for &i in &left {
+            side[i] = 1;
+        }
+        for &i in &right {
+            side[i] = 2;
+        }
+        let (sep, left_in): (Vec<usize>, Vec<usize>) = left
+            .iter()
+            .partition(|&&i| adj[ptr[i]..ptr[i + 1]].iter().any(|&j| side[j] == 2));
+        for &i in left.iter().chain(right.iter()) {
+            side[i] = 0;
+        }
+        seps.push(sep);
+        stack.push((Vec::new(), 1));
+        stack.push((right, 0));
+        stack.push((left_in, 0));
+    }
+    order.extend((0..n).filter(|&i| !ok(i)));
+    order
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -307,6 +438,39 @@ mod tests {
         }
         assert_eq!(s.symbolic_count, 1);
         assert_eq!(s.numeric_count, 3);
+    }
+
+    #[test]
+    fn nested_dissection_is_a_permutation_and_solves() {
+        let mut a = laplacian(300, 0.1);
+        let coords: Vec<[f64; 3]> = (0..300)
+            .map(|i| {
+                if i == 7 {
+                    [f64::NAN; 3]
+                } else {
+                    [i as f64, 0.0, 0.0]
+                }
+            })
+            .collect();
+        let fwd = nested_dissection(&a, &coords);
+        let mut seen = vec![false; 300];
+        for &o in &fwd {
+            assert!(!seen[o]);
+            seen[o] = true;
+        }
+        assert_eq!(*fwd.last().unwrap(), 7);
+        for c in 0..a.n {
+            let p = a.position(c, c).unwrap();
+            a.values[p] = 2.1;
+        }
+        let mut s = CholeskySolver::new();
+        s.analyze_with(&a, Some(&fwd)).unwrap();
+        s.factorize(&a).unwrap();
+        let x: Vec<f64> = (0..a.n).map(|i| (i as f64).cos()).collect();
+        let mut b = a.mul_vec(&x);
+        s.solve_in_place(&mut b).unwrap();
+        assert!(b.iter().zip(&x).all(|(u, v)| (u - v).abs() < 1e-10));
+        assert!(s.analyze_with(&a, Some(&fwd[1..])).is_err());
     }
 
     #[test]

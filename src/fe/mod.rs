@@ -103,7 +103,9 @@ pub struct NonConvergence {
 /// * displacement: ‖δu_k‖ ≤ `displacement_tol`·‖Δu_step‖,
 /// * energy: |δu_k·R_k| ≤ `energy_tol`·|δu_0·R_0|,
 ///
-/// where R_0, δu_0 belong to the first iteration of the load step. The
+/// where ‖R_0‖ and |δu_0·R_0| are the larger of those of the load step's
+/// linearised predictor (‖R(λ_b) + ∂R/∂λ Δλ‖, i.e. the load increment) and
+/// of its first Newton iteration, and Δu_step includes the predictor. The
 /// defaults (1e-8, 1e-10, 1e-8, 1e-14) are tight because Newton converges
 /// quadratically; they cost typically one extra iteration over FEBio's.
 /// A residual below 1e-13·‖f_int‖ is accepted as converged regardless.
@@ -139,6 +141,8 @@ pub struct SolverSettings {
     /// (default); n > 1 = `Par::rayon(n)`, deterministic for a fixed n
     /// whatever the pool size (see `tests/fe_determinism.rs`).
     pub factor_threads: usize,
+    /// Fill-reducing ordering for the Cholesky factorisation.
+    pub ordering: Ordering,
     /// Elements per parallel chunk in assembly (memory/parallelism trade-off;
     /// results do not depend on it).
     pub assembly_chunk: usize,
@@ -161,9 +165,23 @@ impl Default for SolverSettings {
             line_search: true,
             line_search_tol: 0.9,
             factor_threads: 1,
+            ordering: Ordering::NestedDissection,
             assembly_chunk: 2048,
         }
     }
+}
+
+/// Fill-reducing ordering of the unknowns.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+pub enum Ordering {
+    /// faer's approximate minimum degree.
+    Amd,
+    /// Geometric nested dissection on the nodal coordinates
+    /// ([`linear::nested_dissection`]); the default: on the 40k-element
+    /// cartilage/bone slab benchmark it cut the numeric factorisation time
+    /// 2.7× relative to AMD.
+    #[default]
+    NestedDissection,
 }
 
 /// Norms of one Newton iteration (recorded and passed to the progress callback).

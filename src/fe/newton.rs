@@ -1,6 +1,11 @@
 //! Newton–Raphson with consistent tangent, secant line search on δu·R(η)
-//! and automatic load stepping (cut back on failure, grow on easy
-//! convergence). See [`super::SolverSettings`] for the convergence tests.
+//! and automatic load stepping (cut back by `cutback_factor` on failure,
+//! grow by `grow_factor` after a step that needed ≤ `easy_iterations`).
+//! Every load step starts with a linearised predictor that moves the free
+//! dofs consistently with the prescribed-displacement and load increment
+//! (essential for nearly incompressible layers driven by displacements);
+//! it reuses the factorisation of the last converged state. See
+//! [`super::SolverSettings`] for the convergence tests.
 
 use std::time::Instant;
 
@@ -127,6 +132,25 @@ impl Ctx<'_, '_> {
         }
     }
 
+    /// Symbolic analysis of the current pattern with the configured ordering.
+    fn analyze_pattern(&mut self) -> Result<(), StepFail> {
+        let pat = self
+            .asm
+            .pattern
+            .as_ref()
+            .ok_or_else(|| StepFail::Fatal(FeError::LinearSolver("pattern missing".into())))?;
+        let fwd = match self.settings.ordering {
+            super::Ordering::Amd => None,
+            super::Ordering::NestedDissection => Some(super::linear::nested_dissection(
+                &pat.csc,
+                &self.asm.eq_coords(),
+            )),
+        };
+        self.solver
+            .analyze_with(&pat.csc, fwd.as_deref())
+            .map_err(StepFail::Fatal)
+    }
+
     /// Assembles residual and tangent, rebuilding the pattern and the
     /// symbolic factorisation when the extra blocks' structure changed.
     fn assemble_k(
@@ -143,11 +167,7 @@ impl Ctx<'_, '_> {
             self.asm.build_pattern(&[]);
             self.history.t_pattern += tp.elapsed().as_secs_f64();
             let ts = Instant::now();
-            let pat =
-                self.asm.pattern.as_ref().ok_or_else(|| {
-                    StepFail::Fatal(FeError::LinearSolver("pattern missing".into()))
-                })?;
-            self.solver.analyze(&pat.csc).map_err(StepFail::Fatal)?;
+            self.analyze_pattern()?;
             t_pre = ts.elapsed().as_secs_f64();
             self.history.t_symbolic += t_pre;
             pre = true;
@@ -164,11 +184,7 @@ impl Ctx<'_, '_> {
             self.asm.build_pattern(&key);
             self.history.t_pattern += tp.elapsed().as_secs_f64();
             let ts = Instant::now();
-            let pat =
-                self.asm.pattern.as_ref().ok_or_else(|| {
-                    StepFail::Fatal(FeError::LinearSolver("pattern missing".into()))
-                })?;
-            self.solver.analyze(&pat.csc).map_err(StepFail::Fatal)?;
+            self.analyze_pattern()?;
             t_sym = ts.elapsed().as_secs_f64();
             self.history.t_symbolic += t_sym;
             refactored = true;

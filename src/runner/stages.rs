@@ -792,6 +792,9 @@ pub fn compute_block_solve(
     })
 }
 
+/// A case left out of an export: its name and why.
+pub type Skipped = (String, String);
+
 /// Write the FE model of every selected case that has one as a CalculiX
 /// `.inp` deck (`<case name with / as _>.inp`). Returns the files and the
 /// cases skipped with the reason.
@@ -799,7 +802,7 @@ pub fn export_inp(
     study: &crate::study::Study,
     opts: &super::RunOptions,
     dir: &Path,
-) -> Result<(Vec<PathBuf>, Vec<(String, String)>), String> {
+) -> Result<(Vec<PathBuf>, Vec<Skipped>), String> {
     let report = super::run(study, &StandardPipeline, opts).map_err(|e| e.to_string())?;
     let cache = super::cache::Cache::new(&opts.cache_dir);
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
@@ -817,7 +820,12 @@ pub fn export_inp(
                 continue;
             }
         };
-        let Some(key) = c.stages.iter().find(|s| s.stage == Stage::Mesh).and_then(|s| s.key) else {
+        let Some(key) = c
+            .stages
+            .iter()
+            .find(|s| s.stage == Stage::Mesh)
+            .and_then(|s| s.key)
+        else {
             skipped.push((c.case.name.clone(), "no mesh".into()));
             continue;
         };
