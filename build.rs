@@ -1,4 +1,4 @@
-//! Hashes the source of each top-level module so every cache key carries the
+//! Hashes the source of every module (file and folder) so every cache key carries the
 //! version of the code that computes its stage (see `runner::salt`).
 
 use std::fs;
@@ -22,21 +22,27 @@ fn hash_tree(path: &Path, hasher: &mut blake3::Hasher) {
     }
 }
 
+/// Every file and folder below `path`, sorted, folders included.
+fn walk(path: &Path, out: &mut Vec<std::path::PathBuf>) {
+    out.push(path.to_path_buf());
+    if path.is_dir() {
+        let mut entries: Vec<_> = fs::read_dir(path)
+            .map(|rd| rd.filter_map(Result::ok).map(|e| e.path()).collect())
+            .unwrap_or_default();
+        entries.sort();
+        for e in entries {
+            walk(&e, out);
+        }
+    }
+}
+
 fn main() {
     let mut rows = Vec::new();
-    let mut entries: Vec<_> = fs::read_dir("src")
-        .expect("src exists")
-        .filter_map(Result::ok)
-        .map(|e| e.path())
-        .collect();
-    entries.sort();
-    for e in entries.iter().chain(
-        [
-            Path::new("grammar").to_path_buf(),
-            Path::new("Cargo.lock").to_path_buf(),
-        ]
-        .iter(),
-    ) {
+    let mut entries = Vec::new();
+    walk(Path::new("src"), &mut entries);
+    entries.push(Path::new("grammar").to_path_buf());
+    entries.push(Path::new("Cargo.lock").to_path_buf());
+    for e in &entries {
         let mut h = blake3::Hasher::new();
         hash_tree(e, &mut h);
         let name = e.to_string_lossy().replace('\\', "/");

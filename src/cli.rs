@@ -181,6 +181,10 @@ fn check(files: &[PathBuf]) -> Result<ExitCode, String> {
     })
 }
 
+fn uses_dea(s: &Study) -> bool {
+    s.solver.text("method") == Some("dea")
+}
+
 /// Requested outputs this version cannot produce, with the reason, per specimen kind.
 fn unavailable_notes(s: &Study) -> Vec<String> {
     let mut notes = Vec::new();
@@ -189,7 +193,7 @@ fn unavailable_notes(s: &Study) -> Vec<String> {
     for kind in kinds {
         let mut by_reason: Vec<(&str, Vec<String>)> = Vec::new();
         for o in requested_outputs(s) {
-            if let Some(r) = measure::unavailable(&o, kind) {
+            if let Some(r) = measure::unavailable(&o, kind, uses_dea(s)) {
                 match by_reason.iter_mut().find(|(x, _)| *x == r) {
                     Some((_, v)) => v.push(o),
                     None => by_reason.push((r, vec![o])),
@@ -211,7 +215,7 @@ fn requested_outputs(s: &Study) -> Vec<String> {
             .filter(|m| {
                 s.specimens
                     .iter()
-                    .any(|x| measure::unavailable(m.name, &x.kind).is_none())
+                    .any(|x| measure::unavailable(m.name, &x.kind, uses_dea(s)).is_none())
             })
             .map(|m| m.name.to_string())
             .collect()
@@ -360,12 +364,16 @@ fn cache(action: CacheAction, dir: &Path) -> Result<ExitCode, String> {
             }
         }
         CacheAction::Gc => {
-            let current: std::collections::BTreeMap<&str, String> = runner::stages::salts();
+            let current = runner::stages::salts();
             let mut removed = 0;
             for l in cache.list().map_err(|e| format!("error: {e}"))? {
                 let reason = match cache.verify(&l) {
                     Err(r) => Some(r),
-                    Ok(e) if current.get(e.meta.stage.as_str()) != Some(&e.meta.salt) => {
+                    Ok(e)
+                        if !current
+                            .get(e.meta.stage.as_str())
+                            .is_some_and(|s| s.contains(&e.meta.salt)) =>
+                    {
                         Some("made by another code version".to_string())
                     }
                     Ok(_) => None,

@@ -252,8 +252,26 @@ mod prop {
     use super::*;
     use proptest::prelude::*;
 
+    /// Regression: sphere data (b = 0) with noise once gave a conchoid error a
+    /// round-off above the sphere's (found by the property below in CI).
+    #[test]
+    fn conchoid_on_noisy_sphere_data_is_no_worse_than_the_sphere() {
+        let pts = noisy(
+            &conchoid_cap([0.0; 3], [0.2, -0.4, 1.0], 25.0, 0.0, 1.6, 12, 16),
+            0.054102135212416684,
+            3117,
+        );
+        let f = fit_conchoid(&pts).unwrap();
+        assert!(
+            f.fit_error <= f.sphere.fit_error,
+            "{} > {}",
+            f.fit_error,
+            f.sphere.fit_error
+        );
+    }
+
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(24))]
+        #![proptest_config(ProptestConfig::with_cases(64))]
         #[test]
         fn conchoid_error_never_above_sphere_error(seed in 0u64..10_000, b in -6.0f64..6.0, sigma in 0.0f64..0.5) {
             let pts = noisy(&conchoid_cap([0.0; 3], [0.2, -0.4, 1.0], 25.0, b, 1.6, 12, 16), sigma, seed);

@@ -115,3 +115,13 @@ fn check_golden(study_file: &str) {
 fn anderson2010_hip_golden() {
     check_golden("studies/anderson2010_hip.study");
 }
+
+#[test]
+fn anderson2010_hip_dea_golden() {
+    check_golden("studies/anderson2010_hip_dea.study");
+}
+
+#[test]
+fn block_compression_golden() {
+    check_golden("studies/block_compression.study");
+}

@@ -533,13 +533,27 @@ pub fn fit_conchoid_from_sphere(
     } else {
         (best.0, best.1[0], best.1[1], best.2)
     };
+    let fit_error = (ssq / nf).sqrt();
+    // The sphere is the member b = 0, s = 0 of the family: when the search
+    // ends no better (round-off, or sphere data), the sphere is the answer.
+    if !(fit_error < sphere.fit_error) {
+        return Ok(ConchoidFit {
+            centre: c,
+            axis,
+            a: r,
+            b: 0.0,
+            offset: 0.0,
+            fit_error: sphere.fit_error,
+            sphere: *sphere,
+        });
+    }
     Ok(ConchoidFit {
         centre: [c[0] + s * axis[0], c[1] + s * axis[1], c[2] + s * axis[2]],
         axis,
         a,
         b,
         offset: s,
-        fit_error: (ssq / nf).sqrt(),
+        fit_error,
         sphere: *sphere,
     })
 }

@@ -211,6 +211,12 @@ pub const METRICS: &[MetricSpec] = &[
         "anterior (+) / posterior (-) position of the pressure-weighted contact centroid",
     ),
     m(
+        "applied_force",
+        D::FORCE,
+        Stage::Solve,
+        "magnitude of the applied joint force",
+    ),
+    m(
         "reaction_force",
         D::FORCE,
         Stage::Solve,
@@ -247,9 +253,9 @@ pub fn metric(name: &str) -> Option<&'static MetricSpec> {
     METRICS.iter().find(|m| m.name == name)
 }
 
-/// Why this version cannot produce `metric` for a specimen of `kind`, or
-/// `None` when it can.
-pub fn unavailable(metric: &str, specimen_kind: &str) -> Option<&'static str> {
+/// Why this version cannot produce `metric` for a specimen of `kind` (with
+/// the DEA solver or not), or `None` when it can.
+pub fn unavailable(metric: &str, specimen_kind: &str, dea: bool) -> Option<&'static str> {
     const CONTACT: &[&str] = &[
         "peak_pressure",
         "mean_pressure",
@@ -265,9 +271,9 @@ pub fn unavailable(metric: &str, specimen_kind: &str) -> Option<&'static str> {
     ];
     let spec = metric_spec_stage(metric)?;
     match specimen_kind {
-        "synthetic_hip" if CONTACT.contains(&metric) => {
-            Some("needs cartilage contact, which is not in this version")
-        }
+        "synthetic_hip" if CONTACT.contains(&metric) && !dea => Some(
+            "needs cartilage contact, which is not in this version (`solver { method = dea }` screens with springs)",
+        ),
         "synthetic_hip" if BLOCK.contains(&metric) || metric == "newton_iterations" => Some(
             "is a block-compression metric; hip solves need contact, which is not in this version",
         ),

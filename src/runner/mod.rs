@@ -45,6 +45,30 @@ pub fn salt(modules: &[&str]) -> String {
     h.finalize().to_hex()[..16].to_string()
 }
 
+/// Whether the build hashed `module` (a path like `src/geometry` or
+/// `src/runner/stages`).
+pub fn module_is_hashed(module: &str) -> bool {
+    source_hashes::SOURCE_HASHES
+        .iter()
+        .any(|(n, _)| *n == module)
+}
+
+#[cfg(test)]
+mod salt_tests {
+    #[test]
+    fn every_stage_names_existing_source() {
+        for list in super::stages::CODE_PATHS {
+            for m in *list {
+                assert!(
+                    super::module_is_hashed(m),
+                    "stage salt names `{m}`, which build.rs did not hash"
+                );
+            }
+        }
+        assert_ne!(super::salt(&["src/geometry"]), super::salt(&["src/mesh"]));
+    }
+}
+
 /// One stage of a case, ready to be keyed.
 #[derive(Debug, Clone)]
 pub struct PlannedStage {

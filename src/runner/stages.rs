@@ -16,7 +16,7 @@ use crate::geometry::variant::{self, Variant};
 use crate::measure::{Metrics, Stage};
 use crate::mesh::{self, HexMesh, MeshParams};
 use crate::study::Case;
-use crate::study::model::Entity;
+use crate::study::model::{Entity, Param};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::collections::BTreeMap;
@@ -31,13 +31,19 @@ const MESH_CODE: &[&str] = &[
     "Cargo.lock",
 ];
 const SOLVE_CODE: &[&str] = &["src/fe", "src/runner/stages", "Cargo.lock"];
+const DEA_CODE: &[&str] = &["src/dea", "src/geometry", "src/runner/stages", "Cargo.lock"];
 
-/// The current salt of every stage (for `cache gc`).
-pub fn salts() -> BTreeMap<&'static str, String> {
+/// Every source path that some stage's salt names (checked by a test: a
+/// misspelt path would silently never change its salt).
+pub const CODE_PATHS: &[&[&str]] = &[GEOMETRY_CODE, MESH_CODE, SOLVE_CODE, DEA_CODE];
+
+/// The current salts of every stage (for `cache gc`); a stage has one per
+/// implementation (the solve stage: FE and DEA).
+pub fn salts() -> BTreeMap<&'static str, Vec<String>> {
     BTreeMap::from([
-        ("geometry", salt(GEOMETRY_CODE)),
-        ("mesh", salt(MESH_CODE)),
-        ("solve", salt(SOLVE_CODE)),
+        ("geometry", vec![salt(GEOMETRY_CODE)]),
+        ("mesh", vec![salt(MESH_CODE)]),
+        ("solve", vec![salt(SOLVE_CODE), salt(DEA_CODE)]),
     ])
 }
 
@@ -187,11 +193,12 @@ impl super::Pipeline for StandardPipeline {
                     GEOMETRY_CODE,
                 ),
                 stage(Stage::Mesh, to_value(&mesh_recipe(case)), MESH_CODE),
-                StagePlan::NotComputable {
-                    stage: Stage::Solve,
-                    reason:
-                        "hip solves need cartilage contact, which is not in this version of arthro"
-                            .into(),
+                match hip_solve_recipe(case) {
+                    Ok(r) => stage(Stage::Solve, to_value(&r), DEA_CODE),
+                    Err(reason) => StagePlan::NotComputable {
+                        stage: Stage::Solve,
+                        reason,
+                    },
                 },
             ],
         }
@@ -223,10 +230,16 @@ impl super::Pipeline for StandardPipeline {
                     .map_err(|e| fail(Stage::Mesh, format!("geometry payload: {e}")))?;
                 compute_mesh(&geometry, &recipe).map(|(p, _)| p)
             }
+            (Stage::Solve, _) if stage.params.get("dea").is_some() => {
+                let recipe: HipSolveRecipe = from_params(stage)?;
+                let up: HipMeshPayload = serde_json::from_slice(upstream.unwrap_or_default())
+                    .map_err(|e| fail(Stage::Solve, format!("mesh payload: {e}")))?;
+                compute_hip_dea(&up, &recipe)
+            }
             (Stage::Solve, _) => {
                 let recipe: BlockSolveRecipe = from_params(stage)?;
-                let hex: HexMesh = serde_json::from_slice(upstream.unwrap_or_default())
-                    .map_err(|e| fail(Stage::Solve, format!("mesh payload: {e}")))?;
+                let hex =
+                    decode_mesh(upstream.unwrap_or_default()).map_err(|e| fail(Stage::Solve, e))?;
                 compute_block_solve(&hex, &recipe, progress)
             }
         }
@@ -246,6 +259,24 @@ pub struct GeometryPayload {
     pub recipe: GeometryRecipe,
     /// Sphere and conchoid fits of the subject-specific bone interfaces.
     pub fits: hip::HipFits,
+}
+
+/// What the hip mesh stage hands on: the mesh, and the geometry it was made
+/// from (the DEA solve uses the analytic surfaces).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HipMeshPayload {
+    /// Geometry recipe and fits.
+    pub geometry: GeometryPayload,
+    /// The hex mesh (mm).
+    pub mesh: HexMesh,
+}
+
+/// The hex mesh inside a mesh-stage payload (hip or block).
+pub fn decode_mesh(payload: &[u8]) -> Result<HexMesh, String> {
+    if let Ok(h) = serde_json::from_slice::<HipMeshPayload>(payload) {
+        return Ok(h.mesh);
+    }
+    serde_json::from_slice::<HexMesh>(payload).map_err(|e| format!("mesh payload: {e}"))
 }
 
 /// Build the variant geometry of a recipe (fitting the interfaces).
@@ -323,7 +354,11 @@ pub fn compute_mesh(
         .zip(hex.part_counts())
         .map(|(p, n)| json!({"name": p.name, "kind": p.kind, "rigid": p.rigid, "elements": n}))
         .collect();
-    let payload = serde_json::to_vec(&hex).map_err(|e| fail(Stage::Mesh, e))?;
+    let payload = serde_json::to_vec(&HipMeshPayload {
+        geometry: geometry.clone(),
+        mesh: hex.clone(),
+    })
+    .map_err(|e| fail(Stage::Mesh, e))?;
     Ok((
         Product {
             summary: json!({"quality": q, "parts": parts}),
@@ -359,7 +394,7 @@ pub fn export_vtu(
                 c.case.name, rec.status
             ));
         };
-        let hex: HexMesh = serde_json::from_slice(&entry.payload).map_err(|e| e.to_string())?;
+        let hex = decode_mesh(&entry.payload)?;
         // One file per mesh: named after the first case that uses it.
         let name = format!("{}.vtu", c.case.variant.name);
         let path = dir.join(name);
@@ -833,7 +868,7 @@ pub fn export_inp(
             skipped.push((c.case.name.clone(), "mesh not in the cache".into()));
             continue;
         };
-        let hex: HexMesh = serde_json::from_slice(&entry.payload).map_err(|e| e.to_string())?;
+        let hex = decode_mesh(&entry.payload)?;
         let model = block_model(&hex, &recipe).map_err(|e| e.to_string())?;
         let mut buf = Vec::new();
         crate::fe::export::write_inp(&model, &mut buf).map_err(|e| e.to_string())?;
@@ -844,4 +879,191 @@ pub fn export_inp(
         written.push(path);
     }
     Ok((written, skipped))
+}
+
+// ---------------------------------------------------------------- hip DEA
+
+/// Everything the hip DEA solve needs besides the mesh and geometry (mm, N, MPa).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HipSolveRecipe {
+    /// DEA settings: the constrained modulus and the pressure threshold.
+    pub dea: DeaSettings,
+    /// Joint force applied to the femur (N), pushing the head into the acetabulum.
+    pub force: [f64; 3],
+}
+
+/// DEA parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DeaSettings {
+    /// Constrained modulus M = K + 4G/3 of the cartilage (MPa).
+    pub modulus: f64,
+    /// Contact threshold for area and mean pressure (MPa).
+    pub threshold: f64,
+    /// Force-balance tolerance, relative to the load.
+    pub tolerance: f64,
+}
+
+/// The solve recipe of a hip case, or why this version cannot solve it.
+pub fn hip_solve_recipe(case: &Case) -> Result<HipSolveRecipe, String> {
+    let method = case.solver.text("method").unwrap_or("fe");
+    if method != "dea" {
+        return Err("FE solves of the hip need cartilage contact, which is not in this version of arthro (`solver { method = dea }` screens with the discrete-element model)".into());
+    }
+    let name = case.specimen.text("cartilage").unwrap_or("");
+    let law = case
+        .material(name)
+        .map(material_law)
+        .ok_or_else(|| format!("material `{name}` is not defined"))?;
+    let modulus = match law {
+        MaterialLaw::NeoHookean { g, k } | MaterialLaw::NeoHookeanIncompressible { g, k } => {
+            crate::dea::constrained_modulus(k, g)
+        }
+        MaterialLaw::Elastic { e, nu } => e * (1.0 - nu) / ((1.0 + nu) * (1.0 - 2.0 * nu)),
+        MaterialLaw::Rigid => return Err("DEA needs a deformable cartilage material".into()),
+    };
+    Ok(HipSolveRecipe {
+        dea: DeaSettings {
+            modulus,
+            threshold: case.solver.number("pressure_threshold").unwrap_or(0.1e6) * 1e-6,
+            tolerance: case.solver.number("tolerance").unwrap_or(1e-8).max(1e-12),
+        },
+        force: load_force(case)?,
+    })
+}
+
+/// The joint force of a hip load case in N.
+pub fn load_force(case: &Case) -> Result<[f64; 3], String> {
+    let l = &case.load;
+    let bw = case.specimen.number("body_weight");
+    if let Some(f) = l.vector("force") {
+        return Ok(f);
+    }
+    if let Some(Param::Vector(f, _)) = l.params.get("force_bw") {
+        let bw = bw.ok_or("a %BW load needs the specimen's body weight")?;
+        return Ok([f[0] * bw, f[1] * bw, f[2] * bw]);
+    }
+    let magnitude = match (l.number("magnitude"), l.number("magnitude_bw")) {
+        (Some(m), _) => m,
+        (None, Some(f)) => f * bw.ok_or("a %BW load needs the specimen's body weight")?,
+        _ => return Err(format!("load `{}` has no force", l.name)),
+    };
+    let d = l
+        .vector("direction")
+        .ok_or_else(|| format!("load `{}` has no direction", l.name))?;
+    Ok([d[0] * magnitude, d[1] * magnitude, d[2] * magnitude])
+}
+
+/// The femoral articular surface as a DEA indenter (rigid femur).
+struct FemoralHead<'g> {
+    surface: &'g crate::geometry::surface::Surface,
+}
+
+impl crate::dea::Indenter for FemoralHead<'_> {
+    fn signed_distance(&self, x: [f64; 3], u: [f64; 3]) -> f64 {
+        let d = [x[0] - u[0], x[1] - u[1], x[2] - u[2]];
+        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        r - self.surface.radius([d[0] / r, d[1] / r, d[2] / r])
+    }
+}
+
+/// DEA springs on the acetabular articular faces of a hip mesh.
+pub fn hip_facets(up: &HipMeshPayload, modulus: f64) -> Result<Vec<crate::dea::Facet>, StageError> {
+    let g = rebuild_geometry(&up.geometry).map_err(|e| fail(Stage::Solve, e.message))?;
+    let hex = &up.mesh;
+    let faces = hex
+        .face_sets
+        .get("acetabular_articular")
+        .ok_or_else(|| fail(Stage::Solve, "mesh has no face set `acetabular_articular`"))?;
+    let mut facets = Vec::with_capacity(faces.len());
+    for &(e, f) in faces {
+        let conn = hex.elements[e];
+        let q: Vec<[f64; 3]> = crate::fe::element::HEX8_FACES[f as usize]
+            .iter()
+            .map(|&i| hex.nodes[conn[i]])
+            .collect();
+        let c = [0, 1, 2].map(|a| 0.25 * (q[0][a] + q[1][a] + q[2][a] + q[3][a]));
+        let d1 = [0, 1, 2].map(|a| q[2][a] - q[0][a]);
+        let d2 = [0, 1, 2].map(|a| q[3][a] - q[1][a]);
+        let mut n = [
+            d1[1] * d2[2] - d1[2] * d2[1],
+            d1[2] * d2[0] - d1[0] * d2[2],
+            d1[0] * d2[1] - d1[1] * d2[0],
+        ];
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        let area = 0.5 * len;
+        // Orient towards the joint centre (the femoral head).
+        if n[0] * c[0] + n[1] * c[1] + n[2] * c[2] > 0.0 {
+            n = n.map(|x| -x);
+        }
+        let n = n.map(|x| x / len);
+        let r = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+        let u = c.map(|x| x / r);
+        let ha = g.acetabular_bone.radius(u) - g.acetabular_articular.radius(u);
+        let hf = if g.femoral_cap.contains(u) {
+            g.femoral_articular.radius(u) - g.femoral_bone.radius(u)
+        } else {
+            0.0
+        };
+        let h = ha.max(0.0) + hf.max(0.0);
+        if !(h > 0.0 && area > 0.0) {
+            continue;
+        }
+        facets.push(crate::dea::Facet {
+            centre: c,
+            area,
+            normal: n,
+            stiffness: modulus / h,
+        });
+    }
+    Ok(facets)
+}
+
+/// The DEA solve of a hip case: rigid bones, cartilage springs.
+pub fn compute_hip_dea(up: &HipMeshPayload, r: &HipSolveRecipe) -> Result<Product, StageError> {
+    let facets = hip_facets(up, r.dea.modulus)?;
+    let g = rebuild_geometry(&up.geometry).map_err(|e| fail(Stage::Solve, e.message))?;
+    let head = FemoralHead {
+        surface: &g.femoral_articular,
+    };
+    let sol = crate::dea::solve(&facets, &head, r.force, r.dea.tolerance)
+        .map_err(|e| fail(Stage::Solve, e))?;
+    let t = r.dea.threshold;
+    let (mut area, mut load, mut peak, mut ap, mut w) = (0.0, 0.0, 0.0f64, 0.0, 0.0);
+    for (f, p) in facets.iter().zip(&sol.pressure) {
+        peak = peak.max(*p);
+        if *p > t {
+            area += f.area;
+            load += p * f.area;
+            ap += p * f.area * f.centre[1];
+            w += p * f.area;
+        }
+    }
+    let mean = if area > 0.0 { load / area } else { 0.0 };
+    let force = sol.contact_force;
+    let mut m = Metrics::new();
+    m.insert("peak_pressure".into(), peak * 1e6);
+    m.insert("mean_pressure".into(), mean * 1e6);
+    m.insert("contact_area".into(), area * 1e-6);
+    m.insert(
+        "contact_force".into(),
+        (force[0] * force[0] + force[1] * force[1] + force[2] * force[2]).sqrt(),
+    );
+    m.insert("contact_ap".into(), if w > 0.0 { ap / w / MM } else { 0.0 });
+    let f = r.force;
+    m.insert(
+        "applied_force".into(),
+        (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt(),
+    );
+    Ok(Product {
+        summary: json!({
+            "method": "dea",
+            "constrained_modulus_mpa": r.dea.modulus,
+            "facets": facets.len(),
+            "femur_translation_mm": sol.translation,
+            "newton_iterations": sol.iterations,
+            "force_residual_n": sol.residual,
+        }),
+        metrics: m,
+        payload: serde_json::to_vec(&sol).map_err(|e| fail(Stage::Solve, e))?,
+    })
 }
