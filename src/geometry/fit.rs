@@ -536,7 +536,7 @@ pub fn fit_conchoid_from_sphere(
     let fit_error = (ssq / nf).sqrt();
     // The sphere is the member b = 0, s = 0 of the family: when the search
     // ends no better (round-off, or sphere data), the sphere is the answer.
-    if !(fit_error < sphere.fit_error) {
+    if fit_error.is_nan() || fit_error >= sphere.fit_error {
         return Ok(ConchoidFit {
             centre: c,
             axis,
