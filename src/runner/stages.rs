@@ -341,13 +341,7 @@ pub fn compute_mesh(
 ) -> Result<(Product, HexMesh), StageError> {
     let g = rebuild_geometry(geometry)?;
     let hex = mesh::mesh_hip(&g, &recipe.mesh).map_err(|e| fail(Stage::Mesh, e))?;
-    let q = mesh::quality::check_quality(&hex).map_err(|e| fail(Stage::Mesh, e))?;
-    let mut m = Metrics::new();
-    m.insert("elements".into(), hex.elements.len() as f64);
-    m.insert("nodes".into(), hex.nodes.len() as f64);
-    m.insert("cartilage_elements".into(), hex.cartilage_elements() as f64);
-    m.insert("min_scaled_jacobian".into(), q.min_scaled_jacobian);
-    m.insert("max_aspect_ratio".into(), q.max_aspect_ratio);
+    let (q, m) = mesh_quality_metrics(&hex)?;
     let parts: Vec<_> = hex
         .parts
         .iter()
@@ -367,6 +361,20 @@ pub fn compute_mesh(
         },
         hex,
     ))
+}
+
+/// Check a mesh's quality and report its size and quality metrics.
+fn mesh_quality_metrics(
+    hex: &HexMesh,
+) -> Result<(mesh::quality::MeshQuality, Metrics), StageError> {
+    let q = mesh::quality::check_quality(hex).map_err(|e| fail(Stage::Mesh, e))?;
+    let mut m = Metrics::new();
+    m.insert("elements".into(), hex.elements.len() as f64);
+    m.insert("nodes".into(), hex.nodes.len() as f64);
+    m.insert("cartilage_elements".into(), hex.cartilage_elements() as f64);
+    m.insert("min_scaled_jacobian".into(), q.min_scaled_jacobian);
+    m.insert("max_aspect_ratio".into(), q.max_aspect_ratio);
+    Ok((q, m))
 }
 
 /// Write the mesh of every selected case as VTU (through the cache).
@@ -455,13 +463,7 @@ fn compute_block_mesh(block: &BlockRecipe, recipe: &MeshRecipe) -> Result<Produc
         bone_layers: recipe.mesh.bone_layers,
     })
     .map_err(|e| fail(Stage::Mesh, e))?;
-    let q = mesh::quality::check_quality(&hex).map_err(|e| fail(Stage::Mesh, e))?;
-    let mut m = Metrics::new();
-    m.insert("elements".into(), hex.elements.len() as f64);
-    m.insert("nodes".into(), hex.nodes.len() as f64);
-    m.insert("cartilage_elements".into(), hex.cartilage_elements() as f64);
-    m.insert("min_scaled_jacobian".into(), q.min_scaled_jacobian);
-    m.insert("max_aspect_ratio".into(), q.max_aspect_ratio);
+    let (q, m) = mesh_quality_metrics(&hex)?;
     Ok(Product {
         summary: json!({"quality": q}),
         metrics: m,
