@@ -9,6 +9,7 @@
 
 pub mod claims;
 pub mod cli;
+pub mod contact;
 pub mod dea;
 pub mod fe;
 pub mod geometry;

@@ -102,7 +102,10 @@ fn penalty_ceiling_contact_changes_pattern_and_balances() {
         reference: &model.nodes,
         displacements: &sol.displacements,
         load_factor: 1.0,
+        rigid_translations: &[],
+        rigid_rotations: &[],
     };
+
     let mut contact = 0.0;
     let mut zmax = f64::MIN;
     for &n in &top {

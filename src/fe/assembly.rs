@@ -35,6 +35,11 @@ pub struct StateView<'a> {
     pub displacements: &'a [[f64; 3]],
     /// Current load factor λ.
     pub load_factor: f64,
+    /// Current translation u_b of every rigid body's reference point
+    /// (same order as `Model::rigid_bodies`).
+    pub rigid_translations: &'a [Vector3<f64>],
+    /// Current rotation R_b of every rigid body.
+    pub rigid_rotations: &'a [Matrix3<f64>],
 }
 
 /// A dense symmetric tangent block on a set of full dofs.
@@ -62,7 +67,22 @@ pub trait Contribution: Sync {
         residual: &mut [f64],
         blocks: &mut Vec<LocalBlock>,
     ) -> Result<(), FeError>;
+
+    /// Called by the Newton driver after a load step converged at
+    /// `state` (its `load_factor` is the converged λ). A contribution with
+    /// internal state (augmented-Lagrangian multipliers, the anchor of a
+    /// stabilising spring) updates it here and returns `true` if the step
+    /// must be re-equilibrated at the same λ with the updated state; the
+    /// driver then repeats the step (at most [`MAX_STEP_UPDATES`] times).
+    /// The default does nothing.
+    fn step_converged(&self, _state: &StateView<'_>) -> Result<bool, FeError> {
+        Ok(false)
+    }
 }
+
+/// Upper bound on the re-equilibrations the Newton driver performs for
+/// [`Contribution::step_converged`] requests within one load step.
+pub const MAX_STEP_UPDATES: usize = 100;
 
 #[derive(Debug, Clone)]
 pub(crate) enum NodeKind {
@@ -750,6 +770,8 @@ impl<'m> Assembler<'m> {
                 reference: &model.nodes,
                 displacements: &state.u,
                 load_factor: lambda,
+                rigid_translations: &state.body_t,
+                rigid_rotations: &state.body_r,
             };
             for c in extras {
                 c.assemble(&view, want_k, &mut r_full, &mut blocks)?;

@@ -96,6 +96,13 @@ struct Ctx<'a, 'm> {
     progress: Progress<'a>,
     /// The held factorisation belongs to the last converged state.
     factor_at_base: bool,
+    /// Reference norms (‖R_0‖, |δu_0·R_0|, accumulated increment) of the last
+    /// converged step, for re-equilibrations at the same λ.
+    last_refs: (f64, f64, Vec<f64>),
+    /// When set, the next [`Ctx::step`] measures convergence against these
+    /// references (a re-equilibration after a contribution update) instead of
+    /// its own, tiny, initial residual and increment.
+    floor: Option<(f64, f64, Vec<f64>)>,
     /// Bounding-box diagonal of the mesh (singularity detection).
     length_scale: f64,
 }
@@ -286,14 +293,24 @@ impl Ctx<'_, '_> {
         let st = self.settings;
         // reference norms of the step: those of the predictor's right-hand side
         let n = self.asm.map.n_eq;
-        let (mut trial, r_ref, e_ref, mut step_u) = match self.predictor(base, lambda_b, lambda)? {
-            Some(p) => p,
-            None => {
-                let mut t = base.clone();
-                t.set_prescribed(model, &self.asm.map, lambda);
-                (t, 0.0, 0.0, vec![0.0; n])
+        let (mut trial, mut r_ref, mut e_ref, mut step_u) =
+            match self.predictor(base, lambda_b, lambda)? {
+                Some(p) => p,
+                None => {
+                    let mut t = base.clone();
+                    t.set_prescribed(model, &self.asm.map, lambda);
+                    (t, 0.0, 0.0, vec![0.0; n])
+                }
+            };
+        if let Some((r, e, su)) = self.floor.take() {
+            r_ref = r_ref.max(r);
+            e_ref = e_ref.max(e);
+            if su.len() == step_u.len() {
+                for (a, b) in step_u.iter_mut().zip(&su) {
+                    *a += b;
+                }
             }
-        };
+        }
         let (mut r0, mut e0) = (0.0, 0.0);
         for it in 0..st.max_iterations {
             let t0 = Instant::now();
@@ -378,6 +395,7 @@ impl Ctx<'_, '_> {
                 || (it == 0 && rnorm <= st.residual_abs_tol)
             {
                 trial = trial.updated(model, &self.asm.map, &du, 1.0);
+                self.last_refs = (r0, e0, step_u.clone());
                 self.emit(report);
                 return Ok((trial, it + 1));
             }
@@ -448,6 +466,45 @@ impl Ctx<'_, '_> {
     }
 }
 
+impl Ctx<'_, '_> {
+    /// Calls [`Contribution::step_converged`] on every extra term at the
+    /// converged state `s` (load factor `lambda`) and re-equilibrates the
+    /// step at the same λ while any of them asks for it (augmented-Lagrangian
+    /// multiplier updates, removal of a stabilising spring). Returns the
+    /// final state and the total iteration count of the step.
+    fn step_updates(
+        &mut self,
+        mut s: State,
+        mut iters: usize,
+        lambda: f64,
+        attempt: usize,
+    ) -> Result<(State, usize), StepFail> {
+        for _ in 0..super::assembly::MAX_STEP_UPDATES {
+            let mut again = false;
+            {
+                let view = super::assembly::StateView {
+                    reference: &self.asm.model.nodes,
+                    displacements: &s.u,
+                    load_factor: lambda,
+                    rigid_translations: &s.body_t,
+                    rigid_rotations: &s.body_r,
+                };
+                for c in self.extras {
+                    again |= c.step_converged(&view).map_err(StepFail::Fatal)?;
+                }
+            }
+            if !again {
+                return Ok((s, iters));
+            }
+            self.floor = Some(self.last_refs.clone());
+            let (next, it) = self.step(&s, lambda, lambda, attempt)?;
+            s = next;
+            iters += it;
+        }
+        Ok((s, iters))
+    }
+}
+
 /// As [`solve`], with extra residual/tangent terms (e.g. contact) added at
 /// every assembly.
 pub fn solve_with(
@@ -467,6 +524,8 @@ pub fn solve_with(
         history: SolveHistory::default(),
         progress,
         factor_at_base: false,
+        last_refs: (0.0, 0.0, Vec::new()),
+        floor: None,
         length_scale: bbox_diagonal(model),
     };
     let mut state = State::new(model);
@@ -484,7 +543,10 @@ pub fn solve_with(
             lambda + dl
         };
         let step = target - lambda;
-        match ctx.step(&state, lambda, target, attempt) {
+        let outcome = ctx
+            .step(&state, lambda, target, attempt)
+            .and_then(|(s, iters)| ctx.step_updates(s, iters, target, attempt));
+        match outcome {
             Ok((s, iters)) => {
                 ctx.history.steps.push(StepReport {
                     attempt,

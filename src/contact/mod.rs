@@ -1,0 +1,897 @@
+//! Frictionless contact for arthro, attached to the FE solver through
+//! [`crate::fe::Contribution`].
+//!
+//! * [`NodeToSegment`]: deformable (or meshed rigid) slave surface against a
+//!   master surface of bilinear quads — cartilage on cartilage, femoral head
+//!   on acetabulum.
+//! * [`RigidSphere`]: analytic rigid sphere as master (verification, DEA-like
+//!   screening), its centre a model node that is either tied to a rigid body
+//!   (force control) or has prescribed displacements.
+//! * [`GroundingSpring`] and [`RigidSphere::close_gap_along`]: force control of a
+//!   rigid body that starts out of contact (see [`force_control`]).
+//!
+//! # Formulation
+//! Slave node s at x_s, closest master point x_m = Σ N_a(ξ,η) x_a with unit
+//! normal n (from master to slave side); gap g = (x_s − x_m)·n.
+//! Contact pressure (a stress) p = ⟨λ_s − ε g⟩ (λ_s = 0 for pure penalty,
+//! λ_s the augmented-Lagrangian multiplier otherwise), nodal force
+//! f_s = p A_s n on the slave node and −p A_s N_a n on master node a, where
+//! A_s = ∫ N_s dA is the slave node's tributary area in the *reference*
+//! configuration (so p is a nominal pressure; A_s is constant, which keeps
+//! the tangent symmetric and exact in that respect). Reported pressures
+//! are true (Cauchy) tractions |f_s| / a_s with the *current* tributary
+//! area a_s (at 30% layer compression the two differ by ~1.5×); the
+//! nominal value is reported too. Per-face pressures use the current
+//! face area.
+//!
+//! Tangent (what is linearised): the main term ε A_s w G Gᵀ with
+//! G = [n; −N_1 n; …; −N_4 n] (w the pass weight), i.e. the variation of g
+//! at fixed (ξ, η) and fixed n. Omitted for node-to-segment: the variations
+//! of n and of (ξ, η) (terms ∝ p, which vanish for flat masters and are
+//! small relative to ε for moderate curvature), so Newton converges
+//! super-linearly rather than quadratically on curved masters. For the
+//! analytic sphere the tangent is complete (including −p A (I − nnᵀ)/d).
+//! Every block is symmetric, as the solver's Cholesky requires.
+//!
+//! # One pass or two
+//! [`Passes::One`] (default) is the right choice when one side is rigid or
+//! much stiffer/coarser (hip: slave = femoral cartilage, master =
+//! acetabular cartilage or the rigid socket): only slave nodes are kept out
+//! of the master, which is unbiased when the master is the coarser or the
+//! rigid side. For two deformable cartilage layers of similar mesh density
+//! [`Passes::TwoHalf`] runs both passes (each side is slave once) with
+//! weight ½ each: this removes the penetration of master nodes into the
+//! slave that one pass allows, without the over-constraint (locking) of a
+//! full-weight two-pass scheme, and it makes the result independent of the
+//! slave/master choice.
+//!
+//! # Penalty
+//! Default ε = 10 E / h, E the smallest effective Young's modulus
+//! 9KG/(3K+G) of the deformable blocks owning the two surfaces and h the
+//! mean edge length of the slave quads: the contact spring of one node,
+//! ε A_s ≈ 10 E h, is then about ten times the stiffness of the element
+//! under it, which bounds the penetration to ~10% of the element's own
+//! compression without ill-conditioning. With [`Augmentation`] the
+//! multipliers are updated (Uzawa, λ ← ⟨λ − ε g⟩) after every converged
+//! load step, and at λ = 1 until the largest penetration is below the gap
+//! tolerance, so the final answer does not depend on ε.
+//!
+//! # Edges
+//! A slave node whose closest master point lies on a *boundary* edge of
+//! the master surface (it has slid beyond the master) is released (no
+//! pairing); projections up to 1e-3 outside a face in (ξ, η) still count as
+//! inside, so nodes lying exactly on a boundary edge do not chatter. Make
+//! the master surface overhang the expected contact zone.
+//!
+//! # Admissibility guard
+//! A slave node penetrating deeper than one element size makes `assemble`
+//! return an error, which the Newton driver treats as an inadmissible
+//! trial (shorter line-search step, or load-step cut-back): a free
+//! indenter cannot jump through a layer in its first iterate.
+//!
+//! # Pattern stability
+//! Slave nodes whose gap is positive but below the pattern margin still
+//! emit a (zero) block, so the sparsity pattern — and the symbolic
+//! factorisation — only changes when a slave node changes master face or
+//! crosses the margin, not at every change of the active set.
+
+#![warn(missing_docs)]
+
+pub mod force_control;
+pub mod search;
+pub mod sphere;
+pub mod surface;
+
+use std::sync::Mutex;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::fe::{Contribution, FeError, LocalBlock, Model, StateView};
+pub use force_control::GroundingSpring;
+
+use search::{BucketGrid, MasterHit, closest_master};
+pub use sphere::RigidSphere;
+pub use surface::{HexFace, Surface, Vec3, current_positions};
+
+/// Errors of the contact module (bad surfaces or parameters).
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
+pub enum ContactError {
+    /// Empty surface, bad face/node indices, repeated nodes.
+    #[error("invalid contact surface: {0}")]
+    InvalidSurface(String),
+    /// Non-finite or non-positive penalty, tolerance or radius; missing modulus.
+    #[error("invalid contact parameter: {0}")]
+    InvalidParameter(String),
+    /// Displacement arrays that do not match the model.
+    #[error("state does not match the contact definition: {0}")]
+    StateMismatch(String),
+}
+
+impl From<ContactError> for FeError {
+    fn from(e: ContactError) -> Self {
+        FeError::InvalidBoundaryCondition(e.to_string())
+    }
+}
+
+/// How the penalty parameter ε (pressure per unit penetration) is chosen.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub enum Penalty {
+    /// Fixed ε.
+    Value(f64),
+    /// ε = factor · E / h (see the module docs); `modulus` overrides E
+    /// (needed when neither surface belongs to a deformable block).
+    Scaled {
+        /// Multiplier (default 10).
+        factor: f64,
+        /// Optional explicit modulus E.
+        modulus: Option<f64>,
+    },
+}
+
+impl Default for Penalty {
+    fn default() -> Self {
+        Penalty::Scaled {
+            factor: 10.0,
+            modulus: None,
+        }
+    }
+}
+
+/// Augmented-Lagrangian control.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct Augmentation {
+    /// Largest admissible penetration at λ = 1 (length units).
+    pub gap_tolerance: f64,
+    /// Maximum number of multiplier updates at λ = 1.
+    pub max_updates: usize,
+}
+
+/// One or two (half-weighted, symmetric) contact passes.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+pub enum Passes {
+    /// Slave nodes against master faces only.
+    #[default]
+    One,
+    /// Both sides slave once, each pass weighted ½.
+    TwoHalf,
+}
+
+/// Parameters of a contact pair.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Default)]
+pub struct ContactParameters {
+    /// Penalty choice.
+    pub penalty: Penalty,
+    /// Augmented Lagrangian (None: pure penalty).
+    pub augmentation: Option<Augmentation>,
+    /// Passes (node-to-segment only).
+    pub passes: Passes,
+    /// Search radius around master quads (default: 1 master edge length).
+    pub search_radius: Option<f64>,
+    /// Positive gaps below which a zero tangent block is still emitted
+    /// (default: ½ slave edge length; see "Pattern stability").
+    pub pattern_margin: Option<f64>,
+}
+
+fn check_pos(name: &str, v: f64) -> Result<f64, ContactError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(ContactError::InvalidParameter(format!(
+            "{name} must be finite and > 0 (got {v})"
+        )))
+    }
+}
+
+/// Resolves ε from the parameters, the modulus candidates and size h.
+pub(crate) fn resolve_penalty(
+    p: &Penalty,
+    modulus: Option<f64>,
+    h: f64,
+) -> Result<f64, ContactError> {
+    match *p {
+        Penalty::Value(v) => check_pos("penalty", v),
+        Penalty::Scaled { factor, modulus: m } => {
+            let f = check_pos("penalty factor", factor)?;
+            let e = m.or(modulus).ok_or_else(|| {
+                ContactError::InvalidParameter(
+                    "penalty scaling needs a modulus: no deformable block owns the surfaces".into(),
+                )
+            })?;
+            let e = check_pos("penalty modulus", e)?;
+            check_pos("penalty", f * e / check_pos("element size", h)?)
+        }
+    }
+}
+
+pub(crate) fn check_augmentation(a: &Option<Augmentation>) -> Result<(), ContactError> {
+    if let Some(a) = a {
+        check_pos("gap tolerance", a.gap_tolerance)?;
+        if a.max_updates == 0 {
+            return Err(ContactError::InvalidParameter(
+                "max_updates must be ≥ 1".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Contact state of one slave node.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct SlaveNodeResult {
+    /// Global node index.
+    pub node: usize,
+    /// Signed gap (negative = penetration); `f64::INFINITY` if unpaired.
+    pub gap: f64,
+    /// True (Cauchy) contact pressure |f_s| / a_s, a_s the *current*
+    /// tributary area — what FEBio/CalculiX report.
+    pub pressure: f64,
+    /// Nominal pressure ⟨λ − ε g⟩ = |f_s| / A_s (force per reference area;
+    /// the quantity the penalty law acts on).
+    pub nominal_pressure: f64,
+    /// Reference tributary area A_s.
+    pub area: f64,
+    /// Current tributary area a_s.
+    pub current_area: f64,
+    /// Force exerted on the slave node by the master, p A_s w n.
+    pub force: [f64; 3],
+    /// Paired master face (index into the master surface's quads).
+    pub master_face: Option<usize>,
+}
+
+/// Contact state of one master face.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct MasterFaceResult {
+    /// Face index (into the master surface's quads).
+    pub face: usize,
+    /// Force exerted on the face by the slave nodes paired with it.
+    pub force: [f64; 3],
+    /// |force| / current face area.
+    pub pressure: f64,
+    /// Current face area.
+    pub area: f64,
+}
+
+/// Results of one contact pass.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ContactResult {
+    /// Per slave node (node order of the slave surface).
+    pub slave: Vec<SlaveNodeResult>,
+    /// Per master face (only faces that carry force, ascending).
+    pub master: Vec<MasterFaceResult>,
+    /// Total force on the slave surface, Σ f_s.
+    pub total_force: [f64; 3],
+    /// Σ a_s (current areas) over slave nodes with p > 0.
+    pub contact_area: f64,
+    /// Σ A_s (reference areas) over slave nodes with p > 0.
+    pub reference_contact_area: f64,
+    /// Largest nodal (Cauchy) pressure.
+    pub max_pressure: f64,
+    /// Largest penetration max(−g, 0).
+    pub max_penetration: f64,
+}
+
+/// Which side of a contact pair (first pass) a rigid body carries.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+pub enum Side {
+    /// The slave surface moves.
+    Slave,
+    /// The master surface moves.
+    Master,
+}
+
+/// Signed ray parameter t with p + t·d on triangle (a, b, c), if any
+/// (Möller–Trumbore; t may be negative).
+fn ray_triangle(p: &Vec3, d: &Vec3, a: &Vec3, b: &Vec3, c: &Vec3) -> Option<f64> {
+    let e1 = b - a;
+    let e2 = c - a;
+    let h = d.cross(&e2);
+    let det = e1.dot(&h);
+    if det.abs() <= 1e-14 * e1.norm() * e2.norm() {
+        return None;
+    }
+    let s = p - a;
+    let u = s.dot(&h) / det;
+    let q = s.cross(&e1);
+    let v = d.dot(&q) / det;
+    let tol = 1e-9;
+    if u < -tol || v < -tol || u + v > 1.0 + tol {
+        return None;
+    }
+    Some(e2.dot(&q) / det)
+}
+
+/// Per-pass constant data.
+#[derive(Debug, Clone)]
+struct Pass {
+    slave: Surface,
+    master: Surface,
+    areas: Vec<f64>,
+    weight: f64,
+}
+
+/// Evaluated pairing of one slave node.
+#[derive(Debug, Clone, Copy)]
+struct Eval {
+    hit: Option<MasterHit>,
+}
+
+/// Frictionless node-to-segment contact between two quad surfaces.
+#[derive(Debug)]
+pub struct NodeToSegment {
+    passes: Vec<Pass>,
+    penalty: f64,
+    augmentation: Option<Augmentation>,
+    search_radius: f64,
+    pattern_margin: f64,
+    max_penetration: f64,
+    n_nodes: usize,
+    multipliers: Mutex<Vec<Vec<f64>>>,
+    updates_at_end: Mutex<usize>,
+    shift: Option<(Vec<bool>, [f64; 3])>,
+}
+
+impl NodeToSegment {
+    /// Contact of `slave` faces against `master` faces of `model`.
+    pub fn new(
+        model: &Model,
+        slave: &[HexFace],
+        master: &[HexFace],
+        params: &ContactParameters,
+    ) -> Result<Self, ContactError> {
+        let s = Surface::from_faces(model, slave)?;
+        let m = Surface::from_faces(model, master)?;
+        let modulus = match (s.effective_modulus(model), m.effective_modulus(model)) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        Self::from_surfaces(model, s, m, modulus, params)
+    }
+
+    /// As [`NodeToSegment::new`] with prebuilt surfaces; `modulus` is the E
+    /// used by [`Penalty::Scaled`] when it gives none.
+    pub fn from_surfaces(
+        model: &Model,
+        slave: Surface,
+        master: Surface,
+        modulus: Option<f64>,
+        params: &ContactParameters,
+    ) -> Result<Self, ContactError> {
+        check_augmentation(&params.augmentation)?;
+        let x0 = current_positions(&model.nodes, &vec![[0.0; 3]; model.nodes.len()]);
+        if slave.nodes.last().is_some_and(|&n| n >= model.nodes.len())
+            || master.nodes.last().is_some_and(|&n| n >= model.nodes.len())
+        {
+            return Err(ContactError::InvalidSurface(
+                "surface node out of range".into(),
+            ));
+        }
+        let hs = slave.mean_edge_length(&x0);
+        let hm = master.mean_edge_length(&x0);
+        let penalty = resolve_penalty(&params.penalty, modulus, hs)?;
+        let search_radius = match params.search_radius {
+            Some(r) => check_pos("search radius", r)?,
+            None => check_pos("master edge length", hm)?,
+        };
+        let pattern_margin = match params.pattern_margin {
+            Some(r) if r >= 0.0 && r.is_finite() => r,
+            Some(r) => {
+                return Err(ContactError::InvalidParameter(format!(
+                    "pattern margin must be finite and ≥ 0 (got {r})"
+                )));
+            }
+            None => 0.5 * hs,
+        };
+        let mk = |s: &Surface, m: &Surface, w: f64| Pass {
+            areas: s.nodal_geometry(&x0).areas,
+            slave: s.clone(),
+            master: m.clone(),
+            weight: w,
+        };
+        let passes = match params.passes {
+            Passes::One => vec![mk(&slave, &master, 1.0)],
+            Passes::TwoHalf => vec![mk(&slave, &master, 0.5), mk(&master, &slave, 0.5)],
+        };
+        let multipliers = passes
+            .iter()
+            .map(|p| vec![0.0; p.slave.nodes.len()])
+            .collect();
+        Ok(Self {
+            passes,
+            penalty,
+            augmentation: params.augmentation,
+            search_radius,
+            pattern_margin,
+            max_penetration: hs.max(hm),
+            n_nodes: model.nodes.len(),
+            multipliers: Mutex::new(multipliers),
+            updates_at_end: Mutex::new(0),
+            shift: None,
+        })
+    }
+
+    /// The penalty ε in use.
+    pub fn penalty(&self) -> f64 {
+        self.penalty
+    }
+
+    /// Translates the given nodes (e.g. all nodes of a rigid femur) by
+    /// `shift` in every contact evaluation: the geometric pre-contact
+    /// closure of [`force_control`] for meshed rigid bodies.
+    pub fn set_rigid_shift(
+        &mut self,
+        nodes: &[usize],
+        shift: [f64; 3],
+    ) -> Result<(), ContactError> {
+        let mut mask = vec![false; self.n_nodes];
+        for &n in nodes {
+            *mask.get_mut(n).ok_or_else(|| {
+                ContactError::InvalidSurface(format!("shifted node {n} out of range"))
+            })? = true;
+        }
+        if shift.iter().any(|v| !v.is_finite()) {
+            return Err(ContactError::InvalidParameter("non-finite shift".into()));
+        }
+        self.shift = Some((mask, shift));
+        Ok(())
+    }
+
+    /// Number of augmented-Lagrangian updates performed at λ = 1.
+    pub fn final_updates(&self) -> usize {
+        self.updates_at_end.lock().map_or(0, |g| *g)
+    }
+
+    /// Stiffness of one average contact node of the first pass, ε·mean(A_s)
+    /// (force/length); the scale for [`GroundingSpring::automatic`].
+    pub fn node_stiffness(&self) -> f64 {
+        let a = &self.passes[0].areas;
+        self.penalty * a.iter().sum::<f64>() / a.len().max(1) as f64
+    }
+
+    /// Pre-contact closure for a meshed rigid side (e.g. the femur): finds
+    /// the translation t along `direction` of the `moving` side (its
+    /// surface nodes) that brings the two surfaces into first contact, in
+    /// the reference configuration, and adds t·d̂ to the rigid shift (see
+    /// [`NodeToSegment::set_rigid_shift`]). Every node of each surface is
+    /// cast as a ray along the relative motion onto the other surface's
+    /// quads (split into two triangles, Möller–Trumbore; exact for flat
+    /// quads, O(warp) otherwise — the remaining sub-element gap is closed
+    /// by the load step itself), counting only faces that face the
+    /// motion; hits more than ½ element behind a node are ignored (far
+    /// faces behind it). Returns t (negative: the sides overlapped slightly
+    /// and were backed off).
+    pub fn close_gap_along(
+        &mut self,
+        model: &Model,
+        moving: Side,
+        direction: [f64; 3],
+    ) -> Result<f64, ContactError> {
+        let d = Vec3::from(direction);
+        let l = d.norm();
+        if !(l.is_finite() && l > 0.0) {
+            return Err(ContactError::InvalidParameter(
+                "gap-closure direction must be a non-zero finite vector".into(),
+            ));
+        }
+        let d = d / l;
+        let x = self
+            .positions(&model.nodes, &vec![[0.0; 3]; model.nodes.len()])
+            .map_err(|e| ContactError::StateMismatch(e.to_string()))?;
+        let pass = &self.passes[0];
+        // relative motion of the slave side with respect to the master
+        let ds = if moving == Side::Slave { d } else { -d };
+        let mut best: Option<f64> = None;
+        for (from, onto, dir) in [
+            (&pass.slave, &pass.master, ds),
+            (&pass.master, &pass.slave, -ds),
+        ] {
+            for q in &onto.quads {
+                for tri in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+                    let (a, b, c) = (x[tri[0]], x[tri[1]], x[tri[2]]);
+                    let n = (b - a).cross(&(c - a));
+                    if n.dot(&dir) >= 0.0 {
+                        continue; // face does not face the incoming side
+                    }
+                    for &s in &from.nodes {
+                        if let Some(t) = ray_triangle(&x[s], &dir, &a, &b, &c)
+                            && t >= -0.5 * self.max_penetration
+                            && best.is_none_or(|bb| t < bb)
+                        {
+                            best = Some(t);
+                        }
+                    }
+                }
+            }
+        }
+        let t = best.ok_or_else(|| {
+            ContactError::InvalidParameter(
+                "moving along the direction, the surfaces never meet".into(),
+            )
+        })?;
+        let nodes = match moving {
+            Side::Slave => pass.slave.nodes.clone(),
+            Side::Master => pass.master.nodes.clone(),
+        };
+        let old = self.shift.as_ref().map_or([0.0; 3], |s| s.1);
+        let mut mask = self
+            .shift
+            .take()
+            .map_or_else(|| vec![false; self.n_nodes], |s| s.0);
+        for &n in &nodes {
+            mask[n] = true;
+        }
+        self.shift = Some((mask, [0, 1, 2].map(|i| old[i] + t * d[i])));
+        Ok(t)
+    }
+
+    fn positions(&self, reference: &[[f64; 3]], u: &[[f64; 3]]) -> Result<Vec<Vec3>, FeError> {
+        if reference.len() != self.n_nodes || u.len() != self.n_nodes {
+            return Err(ContactError::StateMismatch(format!(
+                "{} nodes in the state, {} in the contact definition",
+                u.len(),
+                self.n_nodes
+            ))
+            .into());
+        }
+        let mut x = current_positions(reference, u);
+        if let Some((mask, s)) = &self.shift {
+            let s = Vec3::from(*s);
+            for (xi, &m) in x.iter_mut().zip(mask) {
+                if m {
+                    *xi += s;
+                }
+            }
+        }
+        Ok(x)
+    }
+
+    fn evaluate(&self, x: &[Vec3]) -> Vec<Vec<Eval>> {
+        self.passes
+            .iter()
+            .map(|pass| {
+                let xq = pass.master.quad_positions(x);
+                let grid = BucketGrid::build(&xq, self.search_radius);
+                let normals = pass.slave.nodal_geometry(x).normals;
+                pass.slave
+                    .nodes
+                    .par_iter()
+                    .zip(normals.par_iter())
+                    .map(|(&s, ns)| Eval {
+                        hit: closest_master(&pass.master, &xq, &grid, &x[s], ns),
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Contact results at displacements `u` (e.g. `Solution::displacements`).
+    pub fn results(&self, model: &Model, u: &[[f64; 3]]) -> Result<Vec<ContactResult>, FeError> {
+        let x = self.positions(&model.nodes, u)?;
+        let ev = self.evaluate(&x);
+        let mult = self
+            .multipliers
+            .lock()
+            .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
+        let mut out = Vec::new();
+        for (pi, pass) in self.passes.iter().enumerate() {
+            let mut slave = Vec::with_capacity(pass.slave.nodes.len());
+            let mut face_f = vec![Vec3::zeros(); pass.master.quads.len()];
+            let mut hit_face = vec![false; pass.master.quads.len()];
+            let mut total = Vec3::zeros();
+            let (mut area, mut area0, mut pmax, mut pen) = (0.0, 0.0, 0.0f64, 0.0f64);
+            let cur = pass.slave.nodal_geometry(&x).areas;
+            for (k, (&s, e)) in pass.slave.nodes.iter().zip(&ev[pi]).enumerate() {
+                let a = pass.areas[k];
+                let (gap, p, f, face) = match e.hit {
+                    Some(h) => {
+                        let p = (mult[pi][k] - self.penalty * h.gap).max(0.0);
+                        let f = pass.weight * p * a * h.normal;
+                        face_f[h.quad] -= f;
+                        hit_face[h.quad] |= p > 0.0;
+                        (h.gap, p, f, Some(h.quad))
+                    }
+                    None => (f64::INFINITY, 0.0, Vec3::zeros(), None),
+                };
+                total += f;
+                let pc = if cur[k] > 0.0 { p * a / cur[k] } else { 0.0 };
+                if p > 0.0 {
+                    area += cur[k];
+                    area0 += a;
+                }
+                pmax = pmax.max(pc);
+                pen = pen.max(-gap);
+                slave.push(SlaveNodeResult {
+                    node: s,
+                    gap,
+                    pressure: pc,
+                    nominal_pressure: p,
+                    area: a,
+                    current_area: cur[k],
+                    force: [f[0], f[1], f[2]],
+                    master_face: face,
+                });
+            }
+            let xq = pass.master.quad_positions(&x);
+            let master = (0..pass.master.quads.len())
+                .filter(|&q| hit_face[q])
+                .map(|q| {
+                    let c = xq[q];
+                    let ar = 0.5 * (c[2] - c[0]).cross(&(c[3] - c[1])).norm();
+                    let f = face_f[q];
+                    MasterFaceResult {
+                        face: q,
+                        force: [f[0], f[1], f[2]],
+                        pressure: if ar > 0.0 { f.norm() / ar } else { 0.0 },
+                        area: ar,
+                    }
+                })
+                .collect();
+            out.push(ContactResult {
+                slave,
+                master,
+                total_force: [total[0], total[1], total[2]],
+                contact_area: area,
+                reference_contact_area: area0,
+                max_pressure: pmax,
+                max_penetration: pen.max(0.0),
+            });
+        }
+        Ok(out)
+    }
+
+    /// Total force the master side exerts on the slave side (first-pass
+    /// orientation), summed over the passes.
+    pub fn total_force(&self, model: &Model, u: &[[f64; 3]]) -> Result<[f64; 3], FeError> {
+        let mut t = [0.0; 3];
+        for (k, r) in self.results(model, u)?.iter().enumerate() {
+            // the second pass's slave is the first pass's master
+            let sg = if k == 0 { 1.0 } else { -1.0 };
+            for (ti, fi) in t.iter_mut().zip(&r.total_force) {
+                *ti += sg * fi;
+            }
+        }
+        Ok(t)
+    }
+}
+
+impl Contribution for NodeToSegment {
+    fn assemble(
+        &self,
+        state: &StateView<'_>,
+        want_tangent: bool,
+        residual: &mut [f64],
+        blocks: &mut Vec<LocalBlock>,
+    ) -> Result<(), FeError> {
+        let x = self.positions(state.reference, state.displacements)?;
+        let ev = self.evaluate(&x);
+        let mult = self
+            .multipliers
+            .lock()
+            .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
+        for (pi, pass) in self.passes.iter().enumerate() {
+            let mq = &pass.master.quads;
+            for (k, (&s, e)) in pass.slave.nodes.iter().zip(&ev[pi]).enumerate() {
+                let Some(h) = e.hit else { continue };
+                if -h.gap > self.max_penetration {
+                    // admissibility guard (see RigidSphere): make Newton
+                    // shorten the step instead of accepting an overshoot
+                    return Err(FeError::InvalidBoundaryCondition(format!(
+                        "contact: node {s} penetrates the master by {:.3e} (> {:.3e})",
+                        -h.gap, self.max_penetration
+                    )));
+                }
+                let trial = mult[pi][k] - self.penalty * h.gap;
+                if trial <= 0.0 && h.gap > self.pattern_margin {
+                    continue;
+                }
+                let active = trial > 0.0 || h.gap <= 0.0;
+                let a = pass.areas[k] * pass.weight;
+                let q = mq[h.quad];
+                let sh = h.projection.shape;
+                if trial > 0.0 {
+                    let f = trial * a * h.normal;
+                    for i in 0..3 {
+                        residual[3 * s + i] -= f[i];
+                        for c in 0..4 {
+                            residual[3 * q[c] + i] += sh[c] * f[i];
+                        }
+                    }
+                }
+                if want_tangent {
+                    let mut dofs = Vec::with_capacity(15);
+                    let mut gv = Vec::with_capacity(15);
+                    for i in 0..3 {
+                        dofs.push(3 * s + i);
+                        gv.push(h.normal[i]);
+                    }
+                    for c in 0..4 {
+                        for i in 0..3 {
+                            dofs.push(3 * q[c] + i);
+                            gv.push(-sh[c] * h.normal[i]);
+                        }
+                    }
+                    let k = if active { self.penalty * a } else { 0.0 };
+                    let m = dofs.len();
+                    let mut matrix = vec![0.0; m * m];
+                    for r in 0..m {
+                        for c in 0..m {
+                            matrix[r * m + c] = k * gv[r] * gv[c];
+                        }
+                    }
+                    blocks.push(LocalBlock { dofs, matrix });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn step_converged(&self, state: &StateView<'_>) -> Result<bool, FeError> {
+        let Some(aug) = self.augmentation else {
+            return Ok(false);
+        };
+        let x = self.positions(state.reference, state.displacements)?;
+        let ev = self.evaluate(&x);
+        let mut mult = self
+            .multipliers
+            .lock()
+            .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
+        let mut pen = 0.0f64;
+        let mut next = mult.clone();
+        for (pi, e) in ev.iter().enumerate() {
+            for (k, ek) in e.iter().enumerate() {
+                let (gap, lam) = match ek.hit {
+                    Some(h) => (h.gap, (mult[pi][k] - self.penalty * h.gap).max(0.0)),
+                    None => (f64::INFINITY, 0.0),
+                };
+                if lam > 0.0 {
+                    pen = pen.max(-gap);
+                }
+                next[pi][k] = lam;
+            }
+        }
+        if state.load_factor < 1.0 - 1e-12 {
+            // intermediate step: warm-start the multipliers, no re-solve
+            *mult = next;
+            return Ok(false);
+        }
+        let mut n = self
+            .updates_at_end
+            .lock()
+            .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
+        if pen <= aug.gap_tolerance || *n >= aug.max_updates {
+            // keep the multipliers the equilibrium was computed with
+            return Ok(false);
+        }
+        *n += 1;
+        *mult = next;
+        Ok(true)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fe::mesh::BoxMesh;
+    use crate::fe::{ElementBlock, Formulation, Material};
+    use nalgebra::{Matrix3, Vector3};
+
+    /// Two unit cubes (2×2×1 below, 1×1×1 above, shifted and slightly
+    /// overlapping) — the residual of the contact term must match central
+    /// differences of its own residual along the main-term tangent for
+    /// flat master faces (where the omitted terms vanish).
+    fn two_blocks() -> (Model, Vec<HexFace>, Vec<HexFace>) {
+        let lower = BoxMesh::new([2, 2, 1], [2.0, 2.0, 1.0]);
+        let upper = BoxMesh::with_map([1, 1, 1], |i, j, k| {
+            [0.3 + 0.9 * i as f64, 0.4 + 0.8 * j as f64, 0.98 + k as f64]
+        });
+        let mut m = Model::default();
+        m.nodes.extend_from_slice(&lower.nodes);
+        let off = m.nodes.len();
+        m.nodes.extend_from_slice(&upper.nodes);
+        let mat = Material::NeoHookean {
+            bulk_modulus: 1.0,
+            shear_modulus: 0.5,
+        };
+        m.blocks.push(ElementBlock {
+            name: "l".into(),
+            elements: lower.elements.clone(),
+            material: mat.clone(),
+            formulation: Formulation::Displacement,
+            modulus_scale: None,
+        });
+        m.blocks.push(ElementBlock {
+            name: "u".into(),
+            elements: upper.elements.iter().map(|e| e.map(|n| n + off)).collect(),
+            material: mat,
+            formulation: Formulation::Displacement,
+            modulus_scale: None,
+        });
+        let master = (0..4).map(|e| (0, e, 1)).collect();
+        let slave = vec![(1, 0, 0)];
+        (m, slave, master)
+    }
+
+    #[test]
+    fn residual_and_tangent_are_consistent() {
+        let (m, s, ma) = two_blocks();
+        let c = NodeToSegment::new(&m, &s, &ma, &ContactParameters::default()).unwrap();
+        let n = m.nodes.len();
+        let mut u = vec![[0.0; 3]; n];
+        // flat master (lower block moved uniformly), slaves penetrating by
+        // different amounts
+        for (i, ui) in u.iter_mut().enumerate() {
+            ui[2] = if i < 18 {
+                0.001
+            } else {
+                -0.002 * (i as f64 * 0.37).sin().abs()
+            };
+        }
+        let bt: Vec<Vector3<f64>> = Vec::new();
+        let br: Vec<Matrix3<f64>> = Vec::new();
+        let eval = |u: &[[f64; 3]], tangent: bool| {
+            let view = StateView {
+                reference: &m.nodes,
+                displacements: u,
+                load_factor: 1.0,
+                rigid_translations: &bt,
+                rigid_rotations: &br,
+            };
+            let mut r = vec![0.0; 3 * n];
+            let mut b = Vec::new();
+            c.assemble(&view, tangent, &mut r, &mut b).unwrap();
+            (r, b)
+        };
+        let (r0, blocks) = eval(&u, true);
+        // slave force must push the slave up (+z) and the master down
+        let off = 18;
+        let up: f64 = (off..n).map(|i| r0[3 * i + 2]).sum();
+        assert!(
+            up < 0.0,
+            "slave residual z must be negative (force up): {up}"
+        );
+        let total: f64 = (0..n).map(|i| r0[3 * i + 2]).sum();
+        assert!(total.abs() < 1e-12 * up.abs());
+        // tangent · v vs finite differences
+        // normal (z) perturbations: the linearised main term is exact for a
+        // flat master; tangential ones excite the omitted (ξ, n) terms
+        let v: Vec<f64> = (0..3 * n)
+            .map(|i| {
+                if i % 3 == 2 && i >= 3 * 18 {
+                    1e-3 * ((i as f64) * 1.3).cos()
+                } else if i % 3 == 2 {
+                    1e-3
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let mut kv = vec![0.0; 3 * n];
+        for b in &blocks {
+            let mm = b.dofs.len();
+            for i in 0..mm {
+                for j in 0..mm {
+                    kv[b.dofs[i]] += b.matrix[i * mm + j] * v[b.dofs[j]];
+                }
+            }
+        }
+        let h = 1e-4;
+        let shift = |s: f64| -> Vec<[f64; 3]> {
+            u.iter()
+                .enumerate()
+                .map(|(i, ui)| [0, 1, 2].map(|c| ui[c] + s * v[3 * i + c]))
+                .collect()
+        };
+        let (rp, _) = eval(&shift(h), false);
+        let (rm, _) = eval(&shift(-h), false);
+        let kmax = kv.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        assert!(kmax > 0.0);
+        for i in 0..3 * n {
+            let fd = (rp[i] - rm[i]) / (2.0 * h);
+            assert!(
+                (fd - kv[i]).abs() < 1e-6 * kmax,
+                "dof {i}: fd {fd} vs K·v {}",
+                kv[i]
+            );
+        }
+    }
+}
