@@ -253,8 +253,9 @@ pub fn metric(name: &str) -> Option<&'static MetricSpec> {
     METRICS.iter().find(|m| m.name == name)
 }
 
-/// Why this version cannot produce `metric` for a specimen of `kind` (with
-/// the DEA solver or not), or `None` when it can.
+/// Why this version cannot produce `metric` for a specimen of `kind`, or
+/// `None` when it can. (`dea`: the study solves with the DEA screening
+/// model, which reports no Newton iterations.)
 pub fn unavailable(metric: &str, specimen_kind: &str, dea: bool) -> Option<&'static str> {
     const CONTACT: &[&str] = &[
         "peak_pressure",
@@ -271,12 +272,13 @@ pub fn unavailable(metric: &str, specimen_kind: &str, dea: bool) -> Option<&'sta
     ];
     let spec = metric_spec_stage(metric)?;
     match specimen_kind {
-        "synthetic_hip" if CONTACT.contains(&metric) && !dea => Some(
-            "needs cartilage contact, which is not in this version (`solver { method = dea }` screens with springs)",
+        "synthetic_hip" if dea && metric == "newton_iterations" => {
+            Some("is not reported by the DEA solver")
+        }
+        "synthetic_hip" if !dea && CONTACT.contains(&metric) => Some(
+            "needs the hip FE contact solve, which does not converge yet in this version (`solver { method = dea }` screens with springs)",
         ),
-        "synthetic_hip" if BLOCK.contains(&metric) || metric == "newton_iterations" => Some(
-            "is a block-compression metric; hip solves need contact, which is not in this version",
-        ),
+        "synthetic_hip" if BLOCK.contains(&metric) => Some("is a block-compression metric"),
         "layered_block" if spec == Stage::Geometry => Some("is a hip geometry metric"),
         "layered_block" if CONTACT.contains(&metric) => {
             Some("is a contact metric; a block has no contact")

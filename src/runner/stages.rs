@@ -32,10 +32,14 @@ const MESH_CODE: &[&str] = &[
 ];
 const SOLVE_CODE: &[&str] = &["src/fe", "src/runner/stages", "Cargo.lock"];
 const DEA_CODE: &[&str] = &["src/dea", "src/geometry", "src/runner/stages", "Cargo.lock"];
+/// Why hip cases with `method = fe` are not solved in this version.
+pub const HIP_FE_PENDING: &str = "the FE contact solve of the hip does not converge yet in this version of arthro (`solver { method = dea }` screens with the discrete-element model)";
+
+const HIP_FE_CODE: &[&str] = &["src/fe", "src/contact", "src/runner/stages", "Cargo.lock"];
 
 /// Every source path that some stage's salt names (checked by a test: a
 /// misspelt path would silently never change its salt).
-pub const CODE_PATHS: &[&[&str]] = &[GEOMETRY_CODE, MESH_CODE, SOLVE_CODE, DEA_CODE];
+pub const CODE_PATHS: &[&[&str]] = &[GEOMETRY_CODE, MESH_CODE, SOLVE_CODE, DEA_CODE, HIP_FE_CODE];
 
 /// The current salts of every stage (for `cache gc`); a stage has one per
 /// implementation (the solve stage: FE and DEA).
@@ -43,7 +47,10 @@ pub fn salts() -> BTreeMap<&'static str, Vec<String>> {
     BTreeMap::from([
         ("geometry", vec![salt(GEOMETRY_CODE)]),
         ("mesh", vec![salt(MESH_CODE)]),
-        ("solve", vec![salt(SOLVE_CODE), salt(DEA_CODE)]),
+        (
+            "solve",
+            vec![salt(SOLVE_CODE), salt(DEA_CODE), salt(HIP_FE_CODE)],
+        ),
     ])
 }
 
@@ -193,11 +200,18 @@ impl super::Pipeline for StandardPipeline {
                     GEOMETRY_CODE,
                 ),
                 stage(Stage::Mesh, to_value(&mesh_recipe(case)), MESH_CODE),
-                match hip_solve_recipe(case) {
-                    Ok(r) => stage(Stage::Solve, to_value(&r), DEA_CODE),
-                    Err(reason) => StagePlan::NotComputable {
+                match (case.solver.text("method"), hip_solve_recipe(case)) {
+                    (Some("dea"), Ok(r)) => stage(Stage::Solve, to_value(&r), DEA_CODE),
+                    (Some("dea"), Err(reason)) => StagePlan::NotComputable {
                         stage: Stage::Solve,
                         reason,
+                    },
+                    // The FE contact solve of the hip exists (`compute_hip_fe`)
+                    // but does not converge yet on the synthetic hip; it is
+                    // exercised by the ignored test `tests/hip_fe_contact.rs`.
+                    _ => StagePlan::NotComputable {
+                        stage: Stage::Solve,
+                        reason: HIP_FE_PENDING.into(),
                     },
                 },
             ],
@@ -229,6 +243,12 @@ impl super::Pipeline for StandardPipeline {
                 let geometry: GeometryPayload = serde_json::from_slice(up)
                     .map_err(|e| fail(Stage::Mesh, format!("geometry payload: {e}")))?;
                 compute_mesh(&geometry, &recipe).map(|(p, _)| p)
+            }
+            (Stage::Solve, _) if stage.params.get("hip_fe").is_some() => {
+                let recipe: HipFeRecipe = from_params(stage)?;
+                let up: HipMeshPayload = serde_json::from_slice(upstream.unwrap_or_default())
+                    .map_err(|e| fail(Stage::Solve, format!("mesh payload: {e}")))?;
+                compute_hip_fe(&up, &recipe, progress)
             }
             (Stage::Solve, _) if stage.params.get("dea").is_some() => {
                 let recipe: HipSolveRecipe = from_params(stage)?;
@@ -907,10 +927,6 @@ pub struct DeaSettings {
 
 /// The solve recipe of a hip case, or why this version cannot solve it.
 pub fn hip_solve_recipe(case: &Case) -> Result<HipSolveRecipe, String> {
-    let method = case.solver.text("method").unwrap_or("fe");
-    if method != "dea" {
-        return Err("FE solves of the hip need cartilage contact, which is not in this version of arthro (`solver { method = dea }` screens with the discrete-element model)".into());
-    }
     let name = case.specimen.text("cartilage").unwrap_or("");
     let law = case
         .material(name)
@@ -1067,5 +1083,248 @@ pub fn compute_hip_dea(up: &HipMeshPayload, r: &HipSolveRecipe) -> Result<Produc
         }),
         metrics: m,
         payload: serde_json::to_vec(&sol).map_err(|e| fail(Stage::Solve, e))?,
+    })
+}
+
+// ---------------------------------------------------------------- hip FE
+
+/// Everything the hip FE solve needs besides the mesh (mm, N, MPa).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HipFeRecipe {
+    /// Marker and contact settings.
+    pub hip_fe: HipFeSettings,
+    /// Cartilage law.
+    pub cartilage: MaterialLaw,
+    /// Bone law (rigid for Model 2).
+    pub bone: MaterialLaw,
+    /// Joint force on the femur (N).
+    pub force: [f64; 3],
+    /// Newton settings.
+    pub settings: crate::fe::SolverSettings,
+}
+
+/// Contact and measurement settings of the hip FE solve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HipFeSettings {
+    /// Augmented-Lagrangian gap tolerance (mm).
+    pub gap_tolerance: f64,
+    /// Contact threshold for area and mean pressure (MPa).
+    pub threshold: f64,
+}
+
+/// The FE recipe of a hip case.
+pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
+    let material = |key: &str| {
+        let name = case.specimen.text(key).unwrap_or("");
+        case.material(name)
+            .map(material_law)
+            .ok_or_else(|| format!("material `{name}` is not defined"))
+    };
+    let mut bone = material("bone")?;
+    if case.variant.kind == "rigid_bone" {
+        bone = MaterialLaw::Rigid;
+    }
+    let mut settings = crate::fe::SolverSettings::default();
+    if let Some(t) = case.solver.number("tolerance") {
+        settings.residual_tol = t;
+    }
+    if let Some(n) = case.solver.number("max_iterations") {
+        settings.max_iterations = n as usize;
+    }
+    if let Some(n) = case.solver.number("load_steps") {
+        settings.initial_step = 1.0 / n.max(1.0);
+    }
+    Ok(HipFeRecipe {
+        hip_fe: HipFeSettings {
+            gap_tolerance: case.solver.number("gap_tolerance").unwrap_or(1e-6) * MM,
+            threshold: case.solver.number("pressure_threshold").unwrap_or(0.1e6) * 1e-6,
+        },
+        cartilage: material("cartilage")?,
+        bone,
+        force: load_force(case)?,
+        settings,
+    })
+}
+
+/// The FE model of a hip case: four parts, the femur driven through a rigid
+/// coupling at the joint centre, the pelvis side held, and the contact pair
+/// (slave: femoral articular faces; master: acetabular articular faces).
+pub fn hip_fe_model(
+    hex: &HexMesh,
+    r: &HipFeRecipe,
+) -> Result<
+    (
+        crate::fe::Model,
+        Vec<crate::contact::HexFace>,
+        Vec<crate::contact::HexFace>,
+    ),
+    StageError,
+> {
+    use crate::fe::{Model, RigidBody, RotationBc};
+    let names = [
+        "femoral_cartilage",
+        "acetabular_cartilage",
+        "femoral_bone",
+        "acetabular_bone",
+    ];
+    let mut local = vec![(0usize, 0usize); hex.elements.len()];
+    let mut lists: Vec<Vec<[usize; 8]>> = vec![Vec::new(); 4];
+    for (e, conn) in hex.elements.iter().enumerate() {
+        let part = &hex.parts[hex.element_part[e]].name;
+        let b = names
+            .iter()
+            .position(|n| n == part)
+            .ok_or_else(|| fail(Stage::Solve, format!("unexpected part `{part}`")))?;
+        local[e] = (b, lists[b].len());
+        lists[b].push(*conn);
+    }
+    let rigid = r.bone == MaterialLaw::Rigid;
+    let mut model = Model {
+        nodes: hex.nodes.clone(),
+        ..Model::default()
+    };
+    let mut femur = RigidBody::new("femur", [0.0; 3]);
+    femur.rotation = RotationBc::Prescribed([0.0; 3]);
+    femur.force = r.force;
+    let set = |name: &str| {
+        hex.node_sets
+            .get(name)
+            .cloned()
+            .ok_or_else(|| fail(Stage::Solve, format!("mesh has no node set `{name}`")))
+    };
+    if !rigid {
+        femur.tied_nodes = set("femoral_bone_inner")?;
+    }
+    model.rigid_bodies.push(femur);
+    if rigid {
+        let mut pelvis = RigidBody::new("pelvis", [0.0; 3]);
+        pelvis.translation = [Some(0.0); 3];
+        pelvis.rotation = RotationBc::Prescribed([0.0; 3]);
+        model.rigid_bodies.push(pelvis);
+    }
+    for (b, name) in names.iter().enumerate() {
+        let law = if b < 2 { &r.cartilage } else { &r.bone };
+        let body = if b == 2 { 0 } else { 1 };
+        model
+            .blocks
+            .push(fe_block(name, std::mem::take(&mut lists[b]), law, body));
+    }
+    if !rigid {
+        for n in set("acetabular_bone_outer")? {
+            model.fix_node(n);
+        }
+    }
+    let faces = |name: &str| -> Result<Vec<crate::contact::HexFace>, StageError> {
+        Ok(hex
+            .face_sets
+            .get(name)
+            .ok_or_else(|| fail(Stage::Solve, format!("mesh has no face set `{name}`")))?
+            .iter()
+            .map(|&(e, f)| (local[e].0, local[e].1, f as usize))
+            .collect())
+    };
+    let slave = faces("femoral_articular")?;
+    let master = faces("acetabular_articular")?;
+    Ok((model, slave, master))
+}
+
+/// The FE solve of a hip case with frictionless cartilage contact.
+pub fn compute_hip_fe(
+    up: &HipMeshPayload,
+    r: &HipFeRecipe,
+    progress: &super::Progress<'_>,
+) -> Result<Product, StageError> {
+    use crate::contact::{Augmentation, ContactParameters, GroundingSpring, NodeToSegment, Side};
+    let hex = &up.mesh;
+    let (model, slave, master) = hip_fe_model(hex, r)?;
+    let params = ContactParameters {
+        augmentation: Some(Augmentation {
+            gap_tolerance: r.hip_fe.gap_tolerance.max(1e-6),
+            max_updates: 50,
+        }),
+        ..ContactParameters::default()
+    };
+    let mut pair =
+        NodeToSegment::new(&model, &slave, &master, &params).map_err(|e| fail(Stage::Solve, e))?;
+    let closed = pair
+        .close_gap_along(&model, Side::Slave, r.force)
+        .map_err(|e| fail(Stage::Solve, e))?;
+    let spring = GroundingSpring::automatic(&model, 0, pair.node_stiffness())
+        .map_err(|e| fail(Stage::Solve, e))?;
+    let extras: [&dyn crate::fe::Contribution; 2] = [&pair, &spring];
+    let report = |it: &crate::fe::IterationReport| {
+        progress(&format!(
+            "load {:.3}, Newton iteration {}, |R| = {:.2e}",
+            it.load_factor, it.iteration, it.residual_norm
+        ))
+    };
+    let sol = crate::fe::solve_with(&model, &r.settings, &extras, Some(&report))
+        .map_err(|e| fail(Stage::Solve, e))?;
+    let res = pair
+        .results(&model, &sol.displacements)
+        .map_err(|e| fail(Stage::Solve, e))?;
+    let first = res
+        .first()
+        .ok_or_else(|| fail(Stage::Solve, "no contact result"))?;
+    let faces = &hex.face_sets["acetabular_articular"];
+    let t = r.hip_fe.threshold;
+    let (mut area, mut load, mut peak, mut ap, mut w) = (0.0, 0.0, 0.0f64, 0.0, 0.0);
+    for mf in &first.master {
+        peak = peak.max(mf.pressure);
+        if mf.pressure > t {
+            let (e, f) = faces[mf.face];
+            let conn = hex.elements[e];
+            let yc: f64 = crate::fe::element::HEX8_FACES[f as usize]
+                .iter()
+                .map(|&i| hex.nodes[conn[i]][1])
+                .sum::<f64>()
+                / 4.0;
+            area += mf.area;
+            load += mf.pressure * mf.area;
+            ap += mf.pressure * mf.area * yc;
+            w += mf.pressure * mf.area;
+        }
+    }
+    let fc = first.total_force;
+    let mut m = Metrics::new();
+    m.insert("peak_pressure".into(), peak * 1e6);
+    m.insert(
+        "mean_pressure".into(),
+        if area > 0.0 { load / area * 1e6 } else { 0.0 },
+    );
+    m.insert("contact_area".into(), area * 1e-6);
+    m.insert(
+        "contact_force".into(),
+        (fc[0] * fc[0] + fc[1] * fc[1] + fc[2] * fc[2]).sqrt(),
+    );
+    m.insert("contact_ap".into(), if w > 0.0 { ap / w / MM } else { 0.0 });
+    let f = r.force;
+    m.insert(
+        "applied_force".into(),
+        (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt(),
+    );
+    m.insert(
+        "newton_iterations".into(),
+        sol.history.iterations.len() as f64,
+    );
+    let faces_p: Vec<(usize, f64)> = first
+        .master
+        .iter()
+        .map(|mf| (mf.face, mf.pressure))
+        .collect();
+    Ok(Product {
+        summary: json!({
+            "method": "fe",
+            "gap_closure_mm": closed,
+            "newton_iterations": sol.history.iterations.len(),
+            "load_steps": sol.history.steps.len(),
+            "max_penetration_mm": first.max_penetration,
+            "grounding_spring_residual_n": spring.residual_force(),
+            "femur_translation_mm": sol.rigid_bodies.first().map(|b| b.translation),
+            "max_volume_error": sol.max_volume_error,
+        }),
+        metrics: m,
+        payload: serde_json::to_vec(&json!({"acetabular_face_pressure_mpa": faces_p, "displacements_mm": sol.displacements}))
+            .map_err(|e| fail(Stage::Solve, e))?,
     })
 }
