@@ -577,14 +577,33 @@ pub struct BlockSolveRecipe {
     pub settings: crate::fe::SolverSettings,
 }
 
+/// Newton settings of a case: the solver's defaults with the study's
+/// `tolerance`, `max_iterations` and `load_steps`.
+pub fn newton_settings(case: &Case) -> crate::fe::SolverSettings {
+    let mut settings = crate::fe::SolverSettings::default();
+    if let Some(t) = case.solver.number("tolerance") {
+        settings.residual_tol = t;
+    }
+    if let Some(n) = case.solver.number("max_iterations") {
+        settings.max_iterations = n as usize;
+    }
+    if let Some(n) = case.solver.number("load_steps") {
+        settings.initial_step = 1.0 / n.max(1.0);
+    }
+    settings
+}
+
+/// The law of the material a specimen field (`cartilage`, `bone`) names.
+pub fn case_material(case: &Case, key: &str) -> Result<MaterialLaw, String> {
+    let name = case.specimen.text(key).unwrap_or("");
+    case.material(name)
+        .map(material_law)
+        .ok_or_else(|| format!("material `{name}` is not defined"))
+}
+
 /// The solve recipe of a block case, or why it cannot be solved.
 pub fn block_solve_recipe(case: &Case) -> Result<BlockSolveRecipe, String> {
-    let material = |key: &str| {
-        let name = case.specimen.text(key).unwrap_or("");
-        case.material(name)
-            .map(material_law)
-            .ok_or_else(|| format!("material `{name}` is not defined"))
-    };
+    let material = |key: &str| case_material(case, key);
     let height = (case.specimen.number("cartilage_thickness").unwrap_or(2e-3)
         + case.specimen.number("bone_thickness").unwrap_or(2e-3))
         * MM;
@@ -598,16 +617,7 @@ pub fn block_solve_recipe(case: &Case) -> Result<BlockSolveRecipe, String> {
     } else {
         return Err(format!("load `{}` gives no compression", l.name));
     };
-    let mut settings = crate::fe::SolverSettings::default();
-    if let Some(t) = case.solver.number("tolerance") {
-        settings.residual_tol = t;
-    }
-    if let Some(n) = case.solver.number("max_iterations") {
-        settings.max_iterations = n as usize;
-    }
-    if let Some(n) = case.solver.number("load_steps") {
-        settings.initial_step = 1.0 / n.max(1.0);
-    }
+    let settings = newton_settings(case);
     Ok(BlockSolveRecipe {
         cartilage: material("cartilage")?,
         bone: material("bone")?,
@@ -925,13 +935,10 @@ pub struct DeaSettings {
     pub tolerance: f64,
 }
 
-/// The solve recipe of a hip case, or why this version cannot solve it.
+/// The DEA solve recipe of a hip case, or why it cannot be solved.
 pub fn hip_solve_recipe(case: &Case) -> Result<HipSolveRecipe, String> {
-    let name = case.specimen.text("cartilage").unwrap_or("");
-    let law = case
-        .material(name)
-        .map(material_law)
-        .ok_or_else(|| format!("material `{name}` is not defined"))?;
+    let law = case_material(case, "cartilage")?;
+
     let modulus = match law {
         MaterialLaw::NeoHookean { g, k } | MaterialLaw::NeoHookeanIncompressible { g, k } => {
             crate::dea::constrained_modulus(k, g)
@@ -1114,26 +1121,12 @@ pub struct HipFeSettings {
 
 /// The FE recipe of a hip case.
 pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
-    let material = |key: &str| {
-        let name = case.specimen.text(key).unwrap_or("");
-        case.material(name)
-            .map(material_law)
-            .ok_or_else(|| format!("material `{name}` is not defined"))
-    };
+    let material = |key: &str| case_material(case, key);
     let mut bone = material("bone")?;
     if case.variant.kind == "rigid_bone" {
         bone = MaterialLaw::Rigid;
     }
-    let mut settings = crate::fe::SolverSettings::default();
-    if let Some(t) = case.solver.number("tolerance") {
-        settings.residual_tol = t;
-    }
-    if let Some(n) = case.solver.number("max_iterations") {
-        settings.max_iterations = n as usize;
-    }
-    if let Some(n) = case.solver.number("load_steps") {
-        settings.initial_step = 1.0 / n.max(1.0);
-    }
+    let settings = newton_settings(case);
     Ok(HipFeRecipe {
         hip_fe: HipFeSettings {
             gap_tolerance: case.solver.number("gap_tolerance").unwrap_or(1e-6) * MM,
