@@ -749,23 +749,43 @@ impl Contribution for NodeToSegment {
                 next[pi][k] = lam;
             }
         }
-        if state.load_factor < 1.0 - 1e-12 {
-            // intermediate step: warm-start the multipliers, no re-solve
-            *mult = next;
-            return Ok(false);
-        }
-        let mut n = self
-            .updates_at_end
-            .lock()
-            .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
-        if pen <= aug.gap_tolerance || *n >= aug.max_updates {
-            // keep the multipliers the equilibrium was computed with
-            return Ok(false);
-        }
-        *n += 1;
-        *mult = next;
-        Ok(true)
+        accept_multipliers(
+            &aug,
+            state.load_factor,
+            pen,
+            next,
+            &mut mult,
+            &self.updates_at_end,
+        )
     }
+}
+
+/// The augmented-Lagrangian decision after a converged step, shared by the
+/// contact terms: on intermediate steps the new multipliers warm-start the
+/// next step; at λ = 1 they are taken (and the step re-equilibrated) while
+/// the largest penetration exceeds the gap tolerance and updates remain.
+pub(crate) fn accept_multipliers<T>(
+    aug: &Augmentation,
+    load_factor: f64,
+    max_penetration: f64,
+    next: T,
+    mult: &mut T,
+    updates_at_end: &Mutex<usize>,
+) -> Result<bool, FeError> {
+    if load_factor < 1.0 - 1e-12 {
+        *mult = next;
+        return Ok(false);
+    }
+    let mut n = updates_at_end
+        .lock()
+        .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
+    if max_penetration <= aug.gap_tolerance || *n >= aug.max_updates {
+        // keep the multipliers the equilibrium was computed with
+        return Ok(false);
+    }
+    *n += 1;
+    *mult = next;
+    Ok(true)
 }
 
 #[cfg(test)]

@@ -403,19 +403,13 @@ impl Contribution for RigidSphere {
                 None => 0.0,
             })
             .collect();
-        if state.load_factor < 1.0 - 1e-12 {
-            *mult = next;
-            return Ok(false);
-        }
-        let mut n = self
-            .updates_at_end
-            .lock()
-            .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
-        if pen <= aug.gap_tolerance || *n >= aug.max_updates {
-            return Ok(false);
-        }
-        *n += 1;
-        *mult = next;
-        Ok(true)
+        super::accept_multipliers(
+            &aug,
+            state.load_factor,
+            pen,
+            next,
+            &mut mult,
+            &self.updates_at_end,
+        )
     }
 }
