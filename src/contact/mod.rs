@@ -24,14 +24,32 @@
 //! nominal value is reported too. Per-face pressures use the current
 //! face area.
 //!
-//! Tangent (what is linearised): the main term ε A_s w G Gᵀ with
-//! G = [n; −N_1 n; …; −N_4 n] (w the pass weight), i.e. the variation of g
-//! at fixed (ξ, η) and fixed n. Omitted for node-to-segment: the variations
-//! of n and of (ξ, η) (terms ∝ p, which vanish for flat masters and are
-//! small relative to ε for moderate curvature), so Newton converges
-//! super-linearly rather than quadratically on curved masters. For the
-//! analytic sphere the tangent is complete (including −p A (I − nnᵀ)/d).
-//! Every block is symmetric, as the solver's Cholesky requires.
+//! Tangent: for a node carrying pressure, the full 15×15 derivative of its
+//! force vector (slave node + four master corners), variations of the
+//! normal and of the projection (ξ, η) included, by central differences of
+//! the closed-form force (the main term ε A_s w G Gᵀ with
+//! G = [n; −N_1 n; …; −N_4 n] alone is off by up to 10× on the curved
+//! hip master and makes Newton stall); for nodes at zero pressure inside
+//! the pattern margin the main term. The block is symmetrised (the exact
+//! one is symmetric for a facet normal; with smoothed normals the
+//! antisymmetric part is second order), as the solver's Cholesky
+//! requires. For the analytic sphere the tangent is analytic and complete
+//! (including −p A (I − nnᵀ)/d).
+//!
+//! # Smoothed master normals
+//! On a faceted curved master (3 mm quads on an R ≈ 27 mm socket differ
+//! by ~6° in normal) the facet normal jumps when a slave node crosses the
+//! bisector of two faces, so the contact force is discontinuous and
+//! Newton cycles. With [`ContactParameters::smooth_normals`] the normal
+//! is n̄ = Σ N_a(ξ) n_a / |…| from the master's area-weighted nodal
+//! normals, continuous across faces, and g = (x_s − x_m)·n̄. Forces stay
+//! equal and opposite (momentum balance exact).
+//!
+//! # Initial overclosure
+//! Two curved surfaces that touch at rest, meshed with flat faces,
+//! overlap by up to ~h²/8R. [`NodeToSegment::adjust_initial_overclosure`]
+//! stores each node's rest penetration as a gap offset so the model starts
+//! stress-free and just in contact.
 //!
 //! # One pass or two
 //! [`Passes::One`] (default) is the right choice when one side is rigid or
@@ -77,6 +95,7 @@
 
 #![warn(missing_docs)]
 
+pub mod export;
 pub mod force_control;
 pub mod search;
 pub mod sphere;
@@ -171,6 +190,11 @@ pub struct ContactParameters {
     /// Positive gaps below which a zero tangent block is still emitted
     /// (default: ½ slave edge length; see "Pattern stability").
     pub pattern_margin: Option<f64>,
+    /// Contact normal from interpolated master nodal normals instead of the
+    /// facet normal (see "Smoothed master normals"); needed on faceted
+    /// curved masters such as the acetabulum.
+    #[serde(default)]
+    pub smooth_normals: bool,
 }
 
 fn check_pos(name: &str, v: f64) -> Result<f64, ContactError> {
@@ -329,6 +353,10 @@ pub struct NodeToSegment {
     multipliers: Mutex<Vec<Vec<f64>>>,
     updates_at_end: Mutex<usize>,
     shift: Option<(Vec<bool>, [f64; 3])>,
+    smooth_normals: bool,
+    /// Per pass and slave node: initial overclosure (≤ 0) subtracted from
+    /// the gap (see [`NodeToSegment::adjust_initial_overclosure`]).
+    offsets: Option<Vec<Vec<f64>>>,
 }
 
 impl NodeToSegment {
@@ -407,6 +435,8 @@ impl NodeToSegment {
             multipliers: Mutex::new(multipliers),
             updates_at_end: Mutex::new(0),
             shift: None,
+            smooth_normals: params.smooth_normals,
+            offsets: None,
         })
     }
 
@@ -434,6 +464,93 @@ impl NodeToSegment {
         }
         self.shift = Some((mask, shift));
         Ok(())
+    }
+
+    /// Strain-free removal of initial overclosures (the "adjust" option of
+    /// commercial codes): every slave node that penetrates the master in
+    /// the reference configuration — e.g. by the faceting of two curved
+    /// surfaces that touch, ~h²/8R — gets that penetration subtracted from
+    /// its gap from now on, so it starts exactly in contact instead of
+    /// preloaded. Returns the largest removed overclosure. Call after any
+    /// rigid shift. Applied to a real overlap (e.g. two constant-thickness
+    /// layers on independently shaped bones) it amounts to thinning the
+    /// cartilage locally by the overlap.
+    pub fn adjust_initial_overclosure(&mut self, model: &Model) -> Result<f64, ContactError> {
+        self.offsets = None;
+        let x = self
+            .positions(&model.nodes, &vec![[0.0; 3]; model.nodes.len()])
+            .map_err(|e| ContactError::StateMismatch(e.to_string()))?;
+        let ev = self.evaluate(&x);
+        let mut worst = 0.0f64;
+        let off: Vec<Vec<f64>> = ev
+            .iter()
+            .map(|e| {
+                e.iter()
+                    .map(|ek| {
+                        let g = ek.hit.map_or(0.0, |h| h.gap.min(0.0));
+                        worst = worst.max(-g);
+                        g
+                    })
+                    .collect()
+            })
+            .collect();
+        self.offsets = Some(off);
+        Ok(worst)
+    }
+
+    /// Seats the slave side by a rigid translation (applied as a rigid shift,
+    /// see [`NodeToSegment::set_rigid_shift`]): the t that best closes the
+    /// joint space in the least-squares sense, min Σ A_s (g_s + t·n_s)² over
+    /// the paired slave nodes (reference configuration, tributary areas
+    /// A_s, normals n_s from master to slave). For two equal spheres about
+    /// offset centres it makes them concentric; for surfaces already in
+    /// contact it is ≈ 0. Repeated while the pairing changes (at most 4
+    /// times). Directions the gaps do not constrain (a singular 3×3 normal
+    /// matrix) are left alone. Returns the total translation.
+    pub fn seat(&mut self, model: &Model) -> Result<[f64; 3], ContactError> {
+        let nodes = self.passes[0].slave.nodes.clone();
+        let mut total = Vec3::zeros();
+        for _ in 0..4 {
+            let x = self
+                .positions(&model.nodes, &vec![[0.0; 3]; model.nodes.len()])
+                .map_err(|e| ContactError::StateMismatch(e.to_string()))?;
+            let ev = self.evaluate(&x);
+            let mut a = nalgebra::Matrix3::<f64>::zeros();
+            let mut b = Vec3::zeros();
+            for (e, &w) in ev[0].iter().zip(&self.passes[0].areas) {
+                if let Some(h) = e.hit {
+                    a += w * h.normal * h.normal.transpose();
+                    b -= w * h.gap * h.normal;
+                }
+            }
+            let eig = a.symmetric_eigen();
+            let lmax = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if lmax == 0.0 {
+                break;
+            }
+            let mut t = Vec3::zeros();
+            for i in 0..3 {
+                let l = eig.eigenvalues[i];
+                if l > 1e-6 * lmax {
+                    let v = eig.eigenvectors.column(i);
+                    t += v * (v.dot(&b) / l);
+                }
+            }
+            total += t;
+            let old = self.shift.as_ref().map_or([0.0; 3], |s| s.1);
+            self.set_rigid_shift(&nodes, [old[0] + t[0], old[1] + t[1], old[2] + t[2]])?;
+            if t.norm() <= 1e-9 * (1.0 + total.norm()) {
+                break;
+            }
+        }
+        Ok([total[0], total[1], total[2]])
+    }
+
+    /// Mean edge length of the first pass's slave quads in the reference
+    /// configuration (the mesh size h of the contact surface).
+    pub fn slave_edge_length(&self, model: &Model) -> f64 {
+        let x = current_positions(&model.nodes, &vec![[0.0; 3]; model.nodes.len()]);
+        self.passes[0].slave.mean_edge_length(&x)
     }
 
     /// Number of augmented-Lagrangian updates performed at λ = 1.
@@ -545,19 +662,47 @@ impl NodeToSegment {
         Ok(x)
     }
 
-    fn evaluate(&self, x: &[Vec3]) -> Vec<Vec<Eval>> {
+    /// Master nodal normals of every pass at `x` (only when smoothing).
+    fn master_normals(&self, x: &[Vec3]) -> Vec<Option<Vec<Vec3>>> {
         self.passes
             .iter()
             .map(|pass| {
+                self.smooth_normals
+                    .then(|| pass.master.nodal_geometry(x).normals)
+            })
+            .collect()
+    }
+
+    fn evaluate(&self, x: &[Vec3]) -> Vec<Vec<Eval>> {
+        let mn = self.master_normals(x);
+        self.passes
+            .iter()
+            .enumerate()
+            .map(|(pi, pass)| {
                 let xq = pass.master.quad_positions(x);
                 let grid = BucketGrid::build(&xq, self.search_radius);
                 let normals = pass.slave.nodal_geometry(x).normals;
+                let offsets = self.offsets.as_ref().map(|o| &o[pi]);
                 pass.slave
                     .nodes
                     .par_iter()
                     .zip(normals.par_iter())
-                    .map(|(&s, ns)| Eval {
-                        hit: closest_master(&pass.master, &xq, &grid, &x[s], ns),
+                    .enumerate()
+                    .map(|(k, (&s, ns))| {
+                        let mut hit = closest_master(&pass.master, &xq, &grid, &x[s], ns);
+                        if let Some(h) = hit.as_mut() {
+                            if let Some(nn) = &mn[pi] {
+                                let ql = pass.master.quad_local[h.quad];
+                                let corner = [nn[ql[0]], nn[ql[1]], nn[ql[2]], nn[ql[3]]];
+                                let (n, g) = smoothed_pairing(&h.projection, &x[s], &corner);
+                                h.normal = n;
+                                h.gap = g;
+                            }
+                            if let Some(o) = offsets {
+                                h.gap -= o[k];
+                            }
+                        }
+                        Eval { hit }
                     })
                     .collect()
             })
@@ -654,6 +799,91 @@ impl NodeToSegment {
     }
 }
 
+impl NodeToSegment {
+    /// Force vector (residual sign: slave first, then the four master
+    /// corners) of one slave node paired with one master quad, with the
+    /// projection and the normal recomputed from the five positions `xl`.
+    fn node_force(
+        &self,
+        xl: &[Vec3; 5],
+        corner: Option<&[Vec3; 4]>,
+        lam: f64,
+        offset: f64,
+        area: f64,
+    ) -> [f64; 15] {
+        let quad = [xl[1], xl[2], xl[3], xl[4]];
+        let pr = search::project_on_quad(&quad, &xl[0]);
+        let (n, g) = match corner {
+            Some(c) => smoothed_pairing(&pr, &xl[0], c),
+            None if pr.inside => (pr.face_normal, (xl[0] - pr.point).dot(&pr.face_normal)),
+            None => {
+                let d = xl[0] - pr.point;
+                let l = d.norm();
+                let v = if l > 0.0 { d / l } else { pr.face_normal };
+                let v = if v.dot(&pr.face_normal) >= 0.0 { v } else { -v };
+                (v, d.dot(&v))
+            }
+        };
+        let t = (lam - self.penalty * (g - offset)).max(0.0);
+        let f = t * area * n;
+        let mut r = [0.0; 15];
+        for i in 0..3 {
+            r[i] = -f[i];
+            for c in 0..4 {
+                r[3 + 3 * c + i] = pr.shape[c] * f[i];
+            }
+        }
+        r
+    }
+
+    /// Full linearisation of [`NodeToSegment::node_force`] — the variations
+    /// of the normal and of the projection included, which the main term
+    /// εA GGᵀ omits — by central differences (step 1e-7 of the search
+    /// radius; the force is smooth while the node stays on its face).
+    /// Master nodal normals are held fixed (their change with the
+    /// neighbouring faces is second order).
+    fn node_tangent(
+        &self,
+        mut xl: [Vec3; 5],
+        corner: Option<&[Vec3; 4]>,
+        lam: f64,
+        offset: f64,
+        area: f64,
+    ) -> [[f64; 15]; 15] {
+        let h = 1e-7 * self.search_radius.max(1e-12);
+        let mut jac = [[0.0f64; 15]; 15];
+        for col in 0..15 {
+            let (nd, cc) = (col / 3, col % 3);
+            let x0 = xl[nd][cc];
+            xl[nd][cc] = x0 + h;
+            let rp = self.node_force(&xl, corner, lam, offset, area);
+            xl[nd][cc] = x0 - h;
+            let rm = self.node_force(&xl, corner, lam, offset, area);
+            xl[nd][cc] = x0;
+            for (row, jr) in jac.iter_mut().enumerate() {
+                jr[col] = (rp[row] - rm[row]) / (2.0 * h);
+            }
+        }
+        jac
+    }
+}
+
+/// Normal and gap of a slave point `p` projected at `pr` on a master quad
+/// whose corner nodal normals are `corner`: n̄ = Σ N_a(ξ) n_a / |…|,
+/// g = (p − x_m)·n̄ (see "Smoothed master normals").
+fn smoothed_pairing(pr: &search::QuadProjection, p: &Vec3, corner: &[Vec3; 4]) -> (Vec3, f64) {
+    let mut n = Vec3::zeros();
+    for (s, c) in pr.shape.iter().zip(corner) {
+        n += *s * c;
+    }
+    let l = n.norm();
+    let mut n = if l > 1e-12 { n / l } else { pr.face_normal };
+    if n.dot(&pr.face_normal) < 0.0 {
+        n = -n;
+    }
+    (n, (p - pr.point).dot(&n))
+}
+
 impl Contribution for NodeToSegment {
     fn assemble(
         &self,
@@ -664,6 +894,11 @@ impl Contribution for NodeToSegment {
     ) -> Result<(), FeError> {
         let x = self.positions(state.reference, state.displacements)?;
         let ev = self.evaluate(&x);
+        let mn = if want_tangent {
+            self.master_normals(&x)
+        } else {
+            vec![None; self.passes.len()]
+        };
         let mult = self
             .multipliers
             .lock()
@@ -710,12 +945,32 @@ impl Contribution for NodeToSegment {
                             gv.push(-sh[c] * h.normal[i]);
                         }
                     }
-                    let k = if active { self.penalty * a } else { 0.0 };
                     let m = dofs.len();
                     let mut matrix = vec![0.0; m * m];
-                    for r in 0..m {
-                        for c in 0..m {
-                            matrix[r * m + c] = k * gv[r] * gv[c];
+                    if trial > 0.0 {
+                        let corner = mn[pi].as_ref().map(|nn| {
+                            let ql = pass.master.quad_local[h.quad];
+                            [nn[ql[0]], nn[ql[1]], nn[ql[2]], nn[ql[3]]]
+                        });
+                        let off = self.offsets.as_ref().map_or(0.0, |o| o[pi][k]);
+                        let jac = self.node_tangent(
+                            [x[s], x[q[0]], x[q[1]], x[q[2]], x[q[3]]],
+                            corner.as_ref(),
+                            mult[pi][k],
+                            off,
+                            a,
+                        );
+                        for r in 0..m {
+                            for c in 0..m {
+                                matrix[r * m + c] = 0.5 * (jac[r][c] + jac[c][r]);
+                            }
+                        }
+                    } else {
+                        let kk = if active { self.penalty * a } else { 0.0 };
+                        for r in 0..m {
+                            for c in 0..m {
+                                matrix[r * m + c] = kk * gv[r] * gv[c];
+                            }
                         }
                     }
                     blocks.push(LocalBlock { dofs, matrix });

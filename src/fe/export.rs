@@ -90,6 +90,20 @@ pub fn write_inp_with(
     opt: &InpOptions,
     out: &mut impl Write,
 ) -> Result<(), FeError> {
+    write_inp_sections(model, opt, "", "", out)
+}
+
+/// [`write_inp_with`] with extra keyword lines: `model_data` is written
+/// just before `*STEP` (surfaces, interactions, contact pairs) and
+/// `step_data` just before `*END STEP` (extra output requests). Both are
+/// written verbatim and must end with a newline when non-empty.
+pub(crate) fn write_inp_sections(
+    model: &Model,
+    opt: &InpOptions,
+    model_data: &str,
+    step_data: &str,
+    out: &mut impl Write,
+) -> Result<(), FeError> {
     model.validate()?;
     let nn = model.nodes.len();
     writeln!(out, "** arthro FE model export (CalculiX)").map_err(io)?;
@@ -257,6 +271,7 @@ pub fn write_inp_with(
         )
         .map_err(io)?;
     }
+    out.write_all(model_data.as_bytes()).map_err(io)?;
     writeln!(out, "*STEP, NLGEOM, INC=1000").map_err(io)?;
     writeln!(out, "*STATIC").map_err(io)?;
     writeln!(
@@ -341,6 +356,7 @@ pub fn write_inp_with(
     writeln!(out, "U").map_err(io)?;
     writeln!(out, "*NODE FILE").map_err(io)?;
     writeln!(out, "U").map_err(io)?;
+    out.write_all(step_data.as_bytes()).map_err(io)?;
     writeln!(out, "*END STEP").map_err(io)?;
     Ok(())
 }
@@ -391,6 +407,99 @@ pub fn read_dat_displacements(text: &str) -> Result<Vec<(usize, [f64; 3])>, FeEr
     last.ok_or_else(|| FeError::Io("no displacement table in .dat".into()))
 }
 
+/// Rows `(id, values)` of a `.dat` table (see [`read_dat_table`]).
+pub type DatRows = Vec<(usize, Vec<f64>)>;
+
+/// Rows `(id, values)` of the table that follows the *last* line of a
+/// CalculiX `.dat` file starting with `header` (after trimming), each row
+/// an integer id and `ncols` numbers; the table ends at the first line of
+/// another shape (blank lines inside are skipped). `None` if the header
+/// never occurs; an empty table (header with no rows) is `Some(vec![])`.
+pub fn read_dat_table(text: &str, header: &str, ncols: usize) -> Result<Option<DatRows>, FeError> {
+    let mut last: Option<DatRows> = None;
+    let mut cur: Option<DatRows> = None;
+    for line in text.lines() {
+        let t = line.trim();
+        if t.starts_with(header) {
+            if let Some(c) = cur.take() {
+                last = Some(c);
+            }
+            cur = Some(Vec::new());
+            continue;
+        }
+        let Some(c) = cur.as_mut() else { continue };
+        if t.is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = t.split_whitespace().collect();
+        let id = match f.first().map(|s| s.parse::<usize>()) {
+            Some(Ok(id)) if f.len() == ncols + 1 => id,
+            _ => {
+                last = cur.take();
+                continue;
+            }
+        };
+        let v = f[1..]
+            .iter()
+            .map(|x| {
+                x.parse::<f64>()
+                    .map_err(|e| FeError::Io(format!("bad value '{x}': {e}")))
+            })
+            .collect::<Result<Vec<f64>, FeError>>()?;
+        c.push((id, v));
+    }
+    if let Some(c) = cur {
+        last = Some(c);
+    }
+    Ok(last)
+}
+
+/// Reads the *last* node-to-surface contact stress table of a CalculiX
+/// `.dat` file (`*CONTACT PRINT` CSTR; header "contact stress (slave
+/// node,press,tang1,tang2)"): (1-based slave node id, [pressure, shear 1,
+/// shear 2]) for the slave nodes that have a contact element in the last
+/// increment (nodes without one carry no pressure). CalculiX's pressure is
+/// the spring force divided by the slave node's area, the counterpart of
+/// arthro's nominal pressure.
+pub fn read_dat_contact_stress(text: &str) -> Result<Vec<(usize, [f64; 3])>, FeError> {
+    let t = read_dat_table(text, "contact stress (slave node", 3)?
+        .ok_or_else(|| FeError::Io("no node-to-surface contact stress table in .dat".into()))?;
+    Ok(t.into_iter()
+        .map(|(i, v)| (i, [v[0], v[1], v[2]]))
+        .collect())
+}
+
+/// Reads the *last* "total force (fx,fy,fz) for set `set`" line group of a
+/// CalculiX `.dat` file (`*NODE PRINT, NSET=set, TOTALS=ONLY` RF): the
+/// total reaction force on the set.
+pub fn read_dat_total_force(text: &str, set: &str) -> Result<[f64; 3], FeError> {
+    let header = format!("total force (fx,fy,fz) for set {}", set.to_uppercase());
+    let mut found = None;
+    let mut want = false;
+    for line in text.lines() {
+        let t = line.trim();
+        if t.starts_with(&header) {
+            want = true;
+            continue;
+        }
+        if want && !t.is_empty() {
+            want = false;
+            let v: Vec<f64> = t
+                .split_whitespace()
+                .map(|x| {
+                    x.parse::<f64>()
+                        .map_err(|e| FeError::Io(format!("bad value '{x}': {e}")))
+                })
+                .collect::<Result<_, _>>()?;
+            if v.len() != 3 {
+                return Err(FeError::Io(format!("bad total force line '{t}'")));
+            }
+            found = Some([v[0], v[1], v[2]]);
+        }
+    }
+    found.ok_or_else(|| FeError::Io(format!("no total force for set {set} in .dat")))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -404,5 +513,19 @@ mod tests {
         assert!((d[0].1[2] + 0.6).abs() < 1e-15);
         assert!((d[1].1[0] - 1.0).abs() < 1e-15);
         assert!(read_dat_displacements("nothing").is_err());
+    }
+
+    #[test]
+    fn parses_contact_stress_and_total_force() {
+        let txt = " contact stress (slave node,press,tang1,tang2) for all contact elements and time 0.5000000E+00\n\n         9  1.0E-03  0.0E+00  0.0E+00\n\n contact stress (slave node,press,tang1,tang2) for all contact elements and time 0.1000000E+01\n\n         9  4.433417E-03  0.000000E+00  0.000000E+00\n        10  2.0E-03  0.0E+00  0.0E+00\n\n relative contact displacement (slave node,normal,tang1,tang2) for all contact elements and time 0.1000000E+01\n\n         9 -4.4E-05  0.0E+00  0.0E+00\n\n total force (fx,fy,fz) for set TOP and time  0.1000000E+01\n\n        6.9E-18  1.0E-17 -2.847030E-02\n";
+        let c = read_dat_contact_stress(txt).unwrap();
+        assert_eq!(c.len(), 2);
+        assert_eq!(c[0].0, 9);
+        assert!((c[0].1[0] - 4.433417e-3).abs() < 1e-15);
+        assert!((c[1].1[0] - 2e-3).abs() < 1e-15);
+        let f = read_dat_total_force(txt, "top").unwrap();
+        assert!((f[2] + 2.84703e-2).abs() < 1e-15);
+        assert!(read_dat_total_force(txt, "OTHER").is_err());
+        assert!(read_dat_contact_stress("nothing").is_err());
     }
 }

@@ -146,6 +146,15 @@ pub struct SolverSettings {
     /// Elements per parallel chunk in assembly (memory/parallelism trade-off;
     /// results do not depend on it).
     pub assembly_chunk: usize,
+    /// Newton–Krylov correction (0 = off): at most this many GMRES
+    /// iterations on the exact Jacobian (directional differences of the
+    /// residual), preconditioned by the factorised symmetric tangent. For
+    /// terms whose exact tangent is not symmetric (contact on a curved,
+    /// deforming master, follower loads) it restores quadratic convergence
+    /// at the cost of one residual assembly and one triangular solve per
+    /// GMRES iteration.
+    #[serde(default)]
+    pub krylov_iterations: usize,
 }
 
 impl Default for SolverSettings {
@@ -167,6 +176,7 @@ impl Default for SolverSettings {
             factor_threads: 1,
             ordering: Ordering::NestedDissection,
             assembly_chunk: 2048,
+            krylov_iterations: 0,
         }
     }
 }

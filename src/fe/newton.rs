@@ -139,6 +139,138 @@ impl Ctx<'_, '_> {
         }
     }
 
+    /// Residual at `state` moved by `h·v` (equation space), or None if the
+    /// perturbed state is inadmissible.
+    fn residual_at(&mut self, state: &State, v: &[f64], h: f64, lambda: f64) -> Option<Vec<f64>> {
+        let model = self.asm.model;
+        let moved = state.updated(model, &self.asm.map, v, h);
+        self.asm
+            .assemble(&moved, lambda, false, self.extras)
+            .ok()
+            .map(|(a, _)| a.r_eq)
+    }
+
+    /// J v by a one-sided directional difference of the residual `r` at
+    /// `state`, step h·‖v‖∞ = 1e-9 of the model size.
+    fn jacobian_action(
+        &mut self,
+        state: &State,
+        v: &[f64],
+        r: &[f64],
+        lambda: f64,
+    ) -> Option<Vec<f64>> {
+        let vmax = v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        if vmax == 0.0 {
+            return Some(vec![0.0; v.len()]);
+        }
+        let h = 1e-9 * self.length_scale.max(1e-300) / vmax;
+        let rp = self.residual_at(state, v, h, lambda)?;
+        Some(rp.iter().zip(r).map(|(a, b)| (a - b) / h).collect())
+    }
+
+    /// Newton–Krylov correction of the increment `du` (= −K⁻¹R with the
+    /// symmetric tangent K): right-preconditioned GMRES on J δ = −R with the
+    /// exact Jacobian action J v ≈ (R(u + h v) − R(u))/h (h·‖v‖∞ = 1e-9 of
+    /// the model size) and K⁻¹ as preconditioner, started from `du`,
+    /// stopped when ‖R + J δ‖ ≤ η ‖R‖ (η the inexact-Newton forcing term,
+    /// see the caller) or after
+    /// `krylov_iterations`. Leaves `du` unchanged when a perturbed state is
+    /// inadmissible or GMRES does not improve on it. Sequential and
+    /// deterministic.
+    fn krylov_correct(
+        &mut self,
+        state: &State,
+        lambda: f64,
+        r: &[f64],
+        du: &mut [f64],
+        forcing: f64,
+    ) {
+        let m = self.settings.krylov_iterations;
+        let b: Vec<f64> = r.iter().map(|v| -v).collect();
+        let bnorm = norm(&b);
+        if bnorm == 0.0 {
+            return;
+        }
+        let Some(j0) = self.jacobian_action(state, du, r, lambda) else {
+            return;
+        };
+        let r0: Vec<f64> = b.iter().zip(&j0).map(|(a, c)| a - c).collect();
+        let beta = norm(&r0);
+        let target = forcing * bnorm;
+        if beta <= target {
+            return;
+        }
+        let mut vs: Vec<Vec<f64>> = vec![r0.iter().map(|x| x / beta).collect()];
+        let mut zs: Vec<Vec<f64>> = Vec::new();
+        let mut h = vec![vec![0.0; m]; m + 1];
+        let (mut cs, mut sn) = (vec![0.0; m], vec![0.0; m]);
+        let mut g = vec![0.0; m + 1];
+        g[0] = beta;
+        let mut k_used = 0;
+        for j in 0..m {
+            let mut z = vs[j].clone();
+            if self.solver.solve_in_place(&mut z).is_err() {
+                break;
+            }
+            let Some(mut w) = self.jacobian_action(state, &z, r, lambda) else {
+                break;
+            };
+            zs.push(z);
+            for (i, vi) in vs.iter().enumerate() {
+                let hij = dot(&w, vi);
+                h[i][j] = hij;
+                for (wk, vk) in w.iter_mut().zip(vi) {
+                    *wk -= hij * vk;
+                }
+            }
+            let wn = norm(&w);
+            h[j + 1][j] = wn;
+            for i in 0..j {
+                let t = cs[i] * h[i][j] + sn[i] * h[i + 1][j];
+                h[i + 1][j] = -sn[i] * h[i][j] + cs[i] * h[i + 1][j];
+                h[i][j] = t;
+            }
+            let d = (h[j][j] * h[j][j] + h[j + 1][j] * h[j + 1][j]).sqrt();
+            if d == 0.0 {
+                break;
+            }
+            cs[j] = h[j][j] / d;
+            sn[j] = h[j + 1][j] / d;
+            h[j][j] = d;
+            h[j + 1][j] = 0.0;
+            g[j + 1] = -sn[j] * g[j];
+            g[j] *= cs[j];
+            k_used = j + 1;
+            if g[j + 1].abs() <= target || wn == 0.0 {
+                break;
+            }
+            vs.push(w.iter().map(|x| x / wn).collect());
+        }
+        if std::env::var_os("ARTHRO_KRYLOV_DEBUG").is_some() {
+            eprintln!(
+                "  krylov: {k_used} its, |r0|/|b| = {:.2e}, final {:.2e}",
+                beta / bnorm,
+                g[k_used].abs() / bnorm
+            );
+        }
+        if k_used == 0 || g[k_used].abs() >= beta {
+            return;
+        }
+        let mut y = vec![0.0; k_used];
+        for i in (0..k_used).rev() {
+            let mut s = g[i];
+            for l in i + 1..k_used {
+                s -= h[i][l] * y[l];
+            }
+            y[i] = s / h[i][i];
+        }
+        for (yi, z) in y.iter().zip(&zs) {
+            for (d, zk) in du.iter_mut().zip(z) {
+                *d += yi * zk;
+            }
+        }
+    }
+
     /// Symbolic analysis of the current pattern with the configured ordering.
     fn analyze_pattern(&mut self) -> Result<(), StepFail> {
         let pat = self
@@ -312,6 +444,7 @@ impl Ctx<'_, '_> {
             }
         }
         let (mut r0, mut e0) = (0.0, 0.0);
+        let mut r_prev = 0.0f64;
         for it in 0..st.max_iterations {
             let t0 = Instant::now();
             let (a, t_sym, refactored) = self.assemble_k(&trial, lambda)?;
@@ -349,6 +482,17 @@ impl Ctx<'_, '_> {
             if let Err(e) = self.solver.solve_in_place(&mut du) {
                 return Err(StepFail::Retry(e.to_string()));
             }
+            if st.krylov_iterations > 0 {
+                // inexact Newton (Eisenstat–Walker, choice 2): loose early,
+                // tight as the residual falls, so convergence stays quadratic
+                let forcing = if it == 0 || r_prev == 0.0 {
+                    1e-2
+                } else {
+                    (0.9 * (rnorm / r_prev).powi(2)).clamp(1e-8, 1e-2)
+                };
+                self.krylov_correct(&trial, lambda, &a.r_eq, &mut du, forcing);
+            }
+            r_prev = rnorm;
             let t_solve = tsv.elapsed().as_secs_f64();
             let du_max = du.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             if du_max > 1e4 * self.length_scale {
