@@ -32,7 +32,18 @@ fn run_show_export_and_cache_commands() {
         out.contains("[not yet computable] rigid_bone_peak"),
         "{out}"
     );
-    assert!(out.contains("stages: 2 computed"), "{out}");
+    // one geometry, one mesh, three FE contact solves
+    assert!(out.contains("stages: 5 computed"), "{out}");
+    let maps = out
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("figure: ")
+                .filter(|f| f.ends_with("pressure-maps.png"))
+        })
+        .expect("pressure map figure line")
+        .to_string();
+    let png = std::fs::read(dir.path().join(&maps)).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let log = out
         .lines()
         .find_map(|l| l.strip_prefix("run log: "))
@@ -42,7 +53,7 @@ fn run_show_export_and_cache_commands() {
 
     let (ok, out, _) = arthro(dir.path(), &["run", "-q", "--only", "ssm/*", study]);
     assert!(ok);
-    assert!(out.contains("stages: 2 hit"), "{out}");
+    assert!(out.contains("stages: 5 hit"), "{out}");
 
     let (ok, shown, err) = arthro(dir.path(), &["show", &log]);
     assert!(ok, "{err}");

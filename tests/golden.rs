@@ -8,6 +8,15 @@
 //! absorbs last-digit differences of `sin`/`cos`/`sqrt` between platforms'
 //! maths libraries, with an absolute floor of 1e-12 (SI) for values that are
 //! zero up to round-off. Counts (elements, nodes) must match exactly.
+//!
+//! FE contact metrics (`golden/anderson2010_hip.json`, from the coarse hip
+//! study: the full one takes too long for CI) carry a per-metric relative
+//! tolerance of 1e-6 (file key `solve_relative`): Newton stops at a
+//! relative residual of 1e-8 and the path to it may differ in the last
+//! digits between platforms; on one platform the run is bit-identical.
+//! Contact area and mean pressure count faces above 0.1 MPa, so a face
+//! whose pressure sits at the threshold could flip across platforms —
+//! that would show as a jump of one face area (~9 mm² on the coarse mesh).
 
 use arthro::runner::stages::StandardPipeline;
 use arthro::runner::{self, RunOptions};
@@ -20,7 +29,18 @@ const DEFAULT_RELATIVE: f64 = 1e-9;
 /// are zero up to round-off (a conchoid's b on a sphere) compare sanely.
 const DEFAULT_ABSOLUTE: f64 = 1e-12;
 
-fn check_golden(study_file: &str) {
+/// Metrics of the solve stage that get the looser `solve_relative` tolerance.
+const SOLVE_METRICS: &[&str] = &[
+    "peak_pressure",
+    "mean_pressure",
+    "contact_area",
+    "contact_force",
+    "contact_ap",
+    "applied_force",
+];
+const SOLVE_RELATIVE: f64 = 1e-6;
+
+fn check_golden(study_file: &str, golden_name: Option<&str>) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let source = std::fs::read_to_string(root.join(study_file)).unwrap();
     let study = arthro::study::check_source(&source).unwrap();
@@ -40,12 +60,14 @@ fn check_golden(study_file: &str) {
     for c in &report.cases {
         cases.insert(c.case.name.clone(), json!(c.metrics()));
     }
-    let golden_path = root.join("golden").join(format!("{}.json", study.name));
+    let golden_path = root
+        .join("golden")
+        .join(format!("{}.json", golden_name.unwrap_or(&study.name)));
     if std::env::var("ARTHRO_BLESS").is_ok_and(|v| v == "1") {
         let doc = json!({
             "study": study_file,
             "note": "Blessed with ARTHRO_BLESS=1 cargo test --release --test golden. Values in SI (m, m2, Pa, N).",
-            "tolerances": {"relative": DEFAULT_RELATIVE, "absolute": DEFAULT_ABSOLUTE, "exact": ["elements", "nodes", "cartilage_elements"]},
+            "tolerances": {"relative": DEFAULT_RELATIVE, "absolute": DEFAULT_ABSOLUTE, "solve_relative": SOLVE_RELATIVE, "solve_metrics": SOLVE_METRICS, "exact": ["elements", "nodes", "cartilage_elements", "newton_iterations"]},
             "cases": cases,
         });
         std::fs::write(
@@ -67,6 +89,13 @@ fn check_golden(study_file: &str) {
     let abs = golden["tolerances"]["absolute"]
         .as_f64()
         .unwrap_or(DEFAULT_ABSOLUTE);
+    let solve_rel = golden["tolerances"]["solve_relative"]
+        .as_f64()
+        .unwrap_or(rel);
+    let solve_metrics: Vec<&str> = golden["tolerances"]["solve_metrics"]
+        .as_array()
+        .map(|a| a.iter().filter_map(Value::as_str).collect())
+        .unwrap_or_default();
     let exact: Vec<&str> = golden["tolerances"]["exact"]
         .as_array()
         .map(|a| a.iter().filter_map(Value::as_str).collect())
@@ -89,6 +118,8 @@ fn check_golden(study_file: &str) {
             };
             let ok = if exact.contains(&metric.as_str()) {
                 g == w
+            } else if solve_metrics.contains(&metric.as_str()) {
+                (g - w).abs() <= solve_rel * w.abs() + abs
             } else {
                 (g - w).abs() <= rel * w.abs() + abs
             };
@@ -111,17 +142,21 @@ fn check_golden(study_file: &str) {
     );
 }
 
+/// All 18 cases of the hip comparison, FE contact solved (coarse mesh).
 #[test]
 fn anderson2010_hip_golden() {
-    check_golden("studies/anderson2010_hip.study");
+    check_golden(
+        "studies/anderson2010_hip_coarse.study",
+        Some("anderson2010_hip"),
+    );
 }
 
 #[test]
 fn anderson2010_hip_dea_golden() {
-    check_golden("studies/anderson2010_hip_dea.study");
+    check_golden("studies/anderson2010_hip_dea.study", None);
 }
 
 #[test]
 fn block_compression_golden() {
-    check_golden("studies/block_compression.study");
+    check_golden("studies/block_compression.study", None);
 }

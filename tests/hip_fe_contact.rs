@@ -1,32 +1,42 @@
-//! Development harness, ignored by default: the FE contact solve of one
-//! coarse hip case (subject-specific model, walking). In this version it
-//! does not converge (Newton stalls near load factor 0.24 after cut-backs on
-//! the 3 mm mesh), so the runner reports hip FE pressures as not computable.
+//! Development harness, ignored by default (the runner and the golden test
+//! exercise the same solve): the FE contact solve of one hip case with its
+//! Newton progress printed, and the contact force checked against the load.
+//! `HIPFE_CASE` picks the case (default `ssm/walking`), `HIPFE_STUDY` the
+//! study file (default the coarse study), `HIPFE_TOL` / `HIPFE_STEP`
+//! override the Newton tolerances and first step.
 //! Run with `cargo test --release --test hip_fe_contact -- --ignored --nocapture`.
 
-use arthro::runner::stages::{self, GeometryPayload, HipMeshPayload};
+use arthro::runner::stages;
 
 #[test]
-#[ignore = "the hip FE contact solve does not converge yet"]
-fn coarse_ssm_walking_hip_fe_contact() {
-    let src = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/studies/anderson2010_hip_coarse.study"
-    ))
-    .unwrap();
+#[ignore = "development harness; prints Newton progress of one case"]
+fn hip_fe_contact_case() {
+    let study_file = std::env::var("HIPFE_STUDY")
+        .unwrap_or_else(|_| "studies/anderson2010_hip_coarse.study".into());
+    let src =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(study_file))
+            .unwrap();
     let study = arthro::study::check_source(&src).unwrap();
     let case = arthro::study::expand(&study)
         .into_iter()
-        .find(|c| c.name == "ssm/walking")
+        .find(|c| {
+            c.name
+                == std::env::var("HIPFE_CASE")
+                    .as_deref()
+                    .unwrap_or("ssm/walking")
+        })
         .unwrap();
-    let geometry = stages::compute_geometry(&stages::geometry_recipe(&case)).unwrap();
-    let payload: GeometryPayload = serde_json::from_slice(&geometry.payload).unwrap();
-    let (_, hex) = stages::compute_mesh(&payload, &stages::mesh_recipe(&case)).unwrap();
-    let up = HipMeshPayload {
-        geometry: payload,
-        mesh: hex,
-    };
-    let recipe = stages::hip_fe_recipe(&case).unwrap();
+    let up = stages::hip_mesh_payload(&case).unwrap();
+    let mut recipe = stages::hip_fe_recipe(&case).unwrap();
+    if let Ok(v) = std::env::var("HIPFE_TOL") {
+        let t: f64 = v.parse().unwrap();
+        recipe.settings.residual_tol = t;
+        recipe.settings.displacement_tol = t;
+        recipe.settings.energy_tol = t * t;
+    }
+    if let Ok(v) = std::env::var("HIPFE_STEP") {
+        recipe.settings.initial_step = v.parse().unwrap();
+    }
     let progress = |line: &str| eprintln!("{line}");
     let product = stages::compute_hip_fe(&up, &recipe, &progress).expect("hip FE contact solve");
     eprintln!("{:#?}", product.metrics);

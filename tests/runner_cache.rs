@@ -23,6 +23,7 @@ variant sphere = sphere { thickness = 1.28 mm }
 load walking = walking { magnitude = 238 %BW, direction = (-0.276, 0.096, 0.956) }
 load stair_up = stair_ascent { magnitude = 251 %BW, direction = (-0.27, 0.02, 0.963) }
 mesh { element_size = 3 mm, cartilage_layers = 2, bone_layers = 1 }
+solver { method = dea }
 "#;
 
 fn study(src: &str) -> Study {
@@ -75,7 +76,8 @@ fn rerun_hits_everything_and_records_identical_results() {
             .iter()
             .all(|p| p.2 == "computed" || p.2 == "hit")
     );
-    // Geometry and mesh are shared by both loads: computed once each per variant.
+    // Geometry and mesh are shared by both loads: computed once each per
+    // variant; the (DEA) solve once per case.
     let computed: std::collections::BTreeSet<_> = first
         .cases
         .iter()
@@ -83,7 +85,7 @@ fn rerun_hits_everything_and_records_identical_results() {
         .filter(|s| s.status == Status::Computed)
         .map(|s| s.key)
         .collect();
-    assert_eq!(computed.len(), 4, "{:?}", statuses(&first));
+    assert_eq!(computed.len(), 8, "{:?}", statuses(&first));
 
     let second = runner::run(&s, &StandardPipeline, &opts(dir.path(), 2)).unwrap();
     assert!(
@@ -128,14 +130,13 @@ fn a_change_recomputes_only_what_depends_on_it() {
     let dir = tempfile::tempdir().unwrap();
     runner::run(&study(STUDY), &StandardPipeline, &opts(dir.path(), 2)).unwrap();
 
-    // A material parameter: no geometry or mesh stage depends on it.
+    // A material parameter: only the solves depend on it.
     let changed = STUDY.replace("G = 13.6 MPa", "G = 10 MPa");
     let r = runner::run(&study(&changed), &StandardPipeline, &opts(dir.path(), 2)).unwrap();
-    assert!(
-        pattern(&r).iter().all(|p| p.2 == "hit"),
-        "{:?}",
-        statuses(&r)
-    );
+    for (case, stage, st) in pattern(&r) {
+        let expect = if stage == "solve" { "computed" } else { "hit" };
+        assert_eq!(st, expect, "{case} {stage}");
+    }
 
     // The sphere variant's thickness: its geometry and mesh, nothing else.
     let changed = STUDY.replace("thickness = 1.28 mm", "thickness = 1.5 mm");
@@ -149,11 +150,15 @@ fn a_change_recomputes_only_what_depends_on_it() {
         assert_eq!(st, expect, "{case} {stage}");
     }
 
-    // The element size: every mesh, no geometry.
+    // The element size: every mesh and what is downstream, no geometry.
     let changed = STUDY.replace("element_size = 3 mm", "element_size = 3.5 mm");
     let r = runner::run(&study(&changed), &StandardPipeline, &opts(dir.path(), 2)).unwrap();
     for (case, stage, st) in pattern(&r) {
-        let expect = if stage == "mesh" { "computed" } else { "hit" };
+        let expect = if stage == "geometry" {
+            "hit"
+        } else {
+            "computed"
+        };
         assert_eq!(st, expect, "{case} {stage}");
     }
 }

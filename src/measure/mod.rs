@@ -2,6 +2,8 @@
 //! produces each. Metrics are plain numbers in SI keyed by name, so claims and
 //! reports treat every stage alike.
 
+pub mod sensor;
+
 use crate::study::units::Dimension as D;
 use crate::study::units::Dimension;
 use serde::{Deserialize, Serialize};
@@ -275,9 +277,6 @@ pub fn unavailable(metric: &str, specimen_kind: &str, dea: bool) -> Option<&'sta
         "synthetic_hip" if dea && metric == "newton_iterations" => {
             Some("is not reported by the DEA solver")
         }
-        "synthetic_hip" if !dea && CONTACT.contains(&metric) => Some(
-            "needs the hip FE contact solve, which does not converge yet in this version (`solver { method = dea }` screens with springs)",
-        ),
         "synthetic_hip" if BLOCK.contains(&metric) => Some("is a block-compression metric"),
         "layered_block" if spec == Stage::Geometry => Some("is a hip geometry metric"),
         "layered_block" if CONTACT.contains(&metric) => {

@@ -32,9 +32,6 @@ const MESH_CODE: &[&str] = &[
 ];
 const SOLVE_CODE: &[&str] = &["src/fe", "src/runner/stages", "Cargo.lock"];
 const DEA_CODE: &[&str] = &["src/dea", "src/geometry", "src/runner/stages", "Cargo.lock"];
-/// Why hip cases with `method = fe` are not solved in this version.
-pub const HIP_FE_PENDING: &str = "the FE contact solve of the hip does not converge yet in this version of arthro (`solver { method = dea }` screens with the discrete-element model)";
-
 const HIP_FE_CODE: &[&str] = &["src/fe", "src/contact", "src/runner/stages", "Cargo.lock"];
 
 /// Every source path that some stage's salt names (checked by a test: a
@@ -206,12 +203,12 @@ impl super::Pipeline for StandardPipeline {
                         stage: Stage::Solve,
                         reason,
                     },
-                    // The FE contact solve of the hip exists (`compute_hip_fe`)
-                    // but does not converge yet on the synthetic hip; it is
-                    // exercised by the ignored test `tests/hip_fe_contact.rs`.
-                    _ => StagePlan::NotComputable {
-                        stage: Stage::Solve,
-                        reason: HIP_FE_PENDING.into(),
+                    (_, _) => match hip_fe_recipe(case) {
+                        Ok(r) => stage(Stage::Solve, to_value(&r), HIP_FE_CODE),
+                        Err(reason) => StagePlan::NotComputable {
+                            stage: Stage::Solve,
+                            reason,
+                        },
                     },
                 },
             ],
@@ -289,6 +286,19 @@ pub struct HipMeshPayload {
     pub geometry: GeometryPayload,
     /// The hex mesh (mm).
     pub mesh: HexMesh,
+}
+
+/// Geometry and mesh stages of one hip case computed directly (no cache):
+/// what the solve stage receives. For harnesses and peer cross-checks.
+pub fn hip_mesh_payload(case: &Case) -> Result<HipMeshPayload, StageError> {
+    let geometry = compute_geometry(&geometry_recipe(case))?;
+    let payload: GeometryPayload = serde_json::from_slice(&geometry.payload)
+        .map_err(|e| fail(Stage::Geometry, format!("geometry payload: {e}")))?;
+    let (_, mesh) = compute_mesh(&payload, &mesh_recipe(case))?;
+    Ok(HipMeshPayload {
+        geometry: payload,
+        mesh,
+    })
 }
 
 /// The hex mesh inside a mesh-stage payload (hip or block).
@@ -1126,7 +1136,10 @@ pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
     if case.variant.kind == "rigid_bone" {
         bone = MaterialLaw::Rigid;
     }
-    let settings = newton_settings(case);
+    let mut settings = newton_settings(case);
+    // node-to-segment contact on the curved, deforming acetabulum has a
+    // non-symmetric exact tangent: Newton–Krylov keeps Newton quadratic
+    settings.krylov_iterations = 10;
     Ok(HipFeRecipe {
         hip_fe: HipFeSettings {
             gap_tolerance: case.solver.number("gap_tolerance").unwrap_or(1e-6) * MM,
@@ -1227,7 +1240,7 @@ pub fn compute_hip_fe(
     r: &HipFeRecipe,
     progress: &super::Progress<'_>,
 ) -> Result<Product, StageError> {
-    use crate::contact::{Augmentation, ContactParameters, GroundingSpring, NodeToSegment, Side};
+    use crate::contact::{Augmentation, ContactParameters, GroundingSpring, NodeToSegment};
     let hex = &up.mesh;
     let (model, slave, master) = hip_fe_model(hex, r)?;
     let params = ContactParameters {
@@ -1235,20 +1248,41 @@ pub fn compute_hip_fe(
             gap_tolerance: r.hip_fe.gap_tolerance.max(1e-6),
             max_updates: 50,
         }),
+        smooth_normals: true,
         ..ContactParameters::default()
     };
     let mut pair =
         NodeToSegment::new(&model, &slave, &master, &params).map_err(|e| fail(Stage::Solve, e))?;
-    let closed = pair
-        .close_gap_along(&model, Side::Slave, r.force)
+    // Femur positioning (one rule for every variant): the femur is seated
+    // by the rigid translation that best closes the joint space in the
+    // least-squares sense (`NodeToSegment::seat`; ≈ 0 for the SSM, whose
+    // surfaces touch at rest; it makes the equal-radius spheres of Model 4
+    // concentric). What still overlaps — the sub-element faceting of two
+    // touching curved surfaces (≤ h²/4R), and the bumps of Model 1's
+    // constant-thickness layers on irregular bone — is removed strain-free
+    // per slave node (the "adjust" practice of commercial codes: there
+    // the cartilage starts exactly touching, i.e. locally thinner by the
+    // overlap). Translation and largest removed overlap are reported.
+    let seat = pair.seat(&model).map_err(|e| fail(Stage::Solve, e))?;
+    let overclosure = pair
+        .adjust_initial_overclosure(&model)
         .map_err(|e| fail(Stage::Solve, e))?;
+    progress(&format!(
+        "femur seated by ({:.3}, {:.3}, {:.3}) mm; largest initial overlap removed: {overclosure:.3} mm",
+        seat[0], seat[1], seat[2]
+    ));
     let spring = GroundingSpring::automatic(&model, 0, pair.node_stiffness())
         .map_err(|e| fail(Stage::Solve, e))?;
     let extras: [&dyn crate::fe::Contribution; 2] = [&pair, &spring];
     let report = |it: &crate::fe::IterationReport| {
         progress(&format!(
-            "load {:.3}, Newton iteration {}, |R| = {:.2e}",
-            it.load_factor, it.iteration, it.residual_norm
+            "load {:.4}, Newton iteration {}, |R| = {:.2e}, |du| = {:.2e}, E = {:.2e}, eta {:.2}",
+            it.load_factor,
+            it.iteration,
+            it.residual_norm,
+            it.displacement_norm,
+            it.energy_norm,
+            it.line_search
         ))
     };
     let sol = crate::fe::solve_with(&model, &r.settings, &extras, Some(&report))
@@ -1308,7 +1342,8 @@ pub fn compute_hip_fe(
     Ok(Product {
         summary: json!({
             "method": "fe",
-            "gap_closure_mm": closed,
+            "femur_seating_mm": seat,
+            "initial_overclosure_removed_mm": overclosure,
             "newton_iterations": sol.history.iterations.len(),
             "load_steps": sol.history.steps.len(),
             "max_penetration_mm": first.max_penetration,

@@ -2,6 +2,8 @@
 
 #![allow(dead_code)]
 
+pub mod thin_layer;
+
 use arthro::fe::mesh::BoxMesh;
 use arthro::fe::{ElementBlock, Formulation, Material, Model, PrescribedDisplacement};
 
