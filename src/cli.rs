@@ -274,9 +274,59 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
         study_name: &s.name,
         jobs: opts.jobs,
     };
-    let messages = record::run_messages(&ctx, &report, &verdicts, started);
+    let mut messages = record::run_messages(&ctx, &report, &verdicts, started);
     let dir = runs_dir.join(&s.name);
     let path = record::new_run_path(&dir, started);
+    let cache = runner::cache::Cache::new(&opts.cache_dir);
+    let fields = report::hip::hip_pressure_fields(&report, &cache);
+    if !fields.is_empty() {
+        let vmax = fields
+            .iter()
+            .flat_map(|f| f.values.iter().copied())
+            .fold(0.0f64, f64::max);
+        for f in &fields {
+            // Foxglove expects metres
+            let v: Vec<[f64; 3]> = f
+                .vertices
+                .iter()
+                .map(|x| [x[0] * 1e-3, x[1] * 1e-3, x[2] * 1e-3])
+                .collect();
+            messages.push((
+                record::foxglove::SCENE_TOPIC.to_string(),
+                record::foxglove::scene_update(
+                    &f.case,
+                    "pelvis",
+                    &v,
+                    &f.triangles,
+                    &f.values,
+                    vmax,
+                ),
+            ));
+        }
+        let stem = path.with_extension("");
+        let figure = |suffix: &str| format!("{}-{suffix}.png", stem.display());
+        let maps = report::hip::pressure_maps(&s.name, &report, &fields);
+        let mut pictures = vec![(figure("pressure-maps"), Ok(()))];
+        pictures[0].1 = report::figures::render_maps(&maps, Path::new(&pictures[0].0));
+        let published = report::hip::published_values(&s);
+        for (metric, label, factor, suffix) in [
+            ("peak_pressure", "Peak contact pressure (MPa)", 1e-6, "peak"),
+            ("mean_pressure", "Mean contact pressure (MPa)", 1e-6, "mean"),
+            ("contact_area", "Contact area (mm²)", 1e6, "area"),
+        ] {
+            let mut chart = report::hip::metric_bars(&report, metric, label, factor, &published);
+            chart.title = format!("{}: {label}", s.name);
+            let file = figure(suffix);
+            let r = report::figures::render_bars(&chart, Path::new(&file));
+            pictures.push((file, r));
+        }
+        for (file, r) in pictures {
+            match r {
+                Ok(()) => println!("figure: {file}"),
+                Err(e) => eprintln!("warning: could not draw {file}: {e}"),
+            }
+        }
+    }
     record::write_mcap(&path, &messages)
         .map_err(|e| format!("error: could not write the run log: {e}"))?;
     println!("run log: {}", path.display());

@@ -5,7 +5,11 @@
 //! only what is a function of the study and the code, and their log times
 //! are message counters, so two runs of one study give identical result
 //! messages. What differs between runs (cache hit or miss, wall-clock time,
-//! warnings) goes on the `/run/*` channels.
+//! warnings) goes on the `/run/*` channels. Pressure surfaces and sensor
+//! maps for the Foxglove app go on `/pressure/scene` and `/sensor/grid`
+//! with Foxglove's own schemas (see [`foxglove`]).
+
+pub mod foxglove;
 
 use crate::claims::ClaimOutcome;
 use crate::runner::{RunReport, Status};
@@ -79,6 +83,9 @@ pub struct LoggedMessage {
 }
 
 fn schema_for(topic: &str) -> Value {
+    if let Some(schema) = foxglove::schema_for_topic(topic) {
+        return schema;
+    }
     let (title, props): (&str, Value) = match topic {
         "/study/source" => (
             "arthro.StudySource",

@@ -1,4 +1,8 @@
-//! Reports: the tables a run prints, in plain text.
+//! Reports: the tables a run prints, in plain text, and the figures
+//! (pressure maps, bar charts) drawn as PNG by [`figures`].
+
+pub mod figures;
+pub mod hip;
 
 use crate::claims::{ClaimOutcome, Verdict};
 use crate::measure::{self, Metrics};
