@@ -27,6 +27,7 @@
 
 pub mod fit;
 pub mod hip;
+pub mod knee;
 pub mod region;
 pub mod rng;
 pub mod sh;

@@ -34,6 +34,7 @@
 pub mod block;
 pub mod chart;
 pub mod extrude;
+pub mod knee;
 pub mod quad;
 pub mod quality;
 pub mod vtu;
@@ -110,6 +111,8 @@ pub enum PartKind {
     Cartilage,
     /// (Cortical) bone.
     Bone,
+    /// Implant (e.g. a metal pin in a knee graft hole).
+    Implant,
 }
 
 /// A mesh part (element block).
