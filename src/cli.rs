@@ -306,8 +306,9 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
         let stem = path.with_extension("");
         let figure = |suffix: &str| format!("{}-{suffix}.png", stem.display());
         let maps = report::hip::pressure_maps(&s.name, &report, &fields);
-        let mut pictures = vec![(figure("pressure-maps"), Ok(()))];
-        pictures[0].1 = report::figures::render_maps(&maps, Path::new(&pictures[0].0));
+        let file = figure("pressure-maps");
+        let drawn = report::figures::render_maps(&maps, Path::new(&file));
+        let mut pictures = vec![(file, drawn)];
         let published = report::hip::published_values(&s);
         for (metric, label, factor, suffix) in [
             ("peak_pressure", "Peak contact pressure (MPa)", 1e-6, "peak"),

@@ -674,7 +674,12 @@ impl NodeToSegment {
     }
 
     fn evaluate(&self, x: &[Vec3]) -> Vec<Vec<Eval>> {
-        let mn = self.master_normals(x);
+        self.evaluate_with(x, &self.master_normals(x))
+    }
+
+    /// [`NodeToSegment::evaluate`] with the master nodal normals `mn`
+    /// (from [`NodeToSegment::master_normals`] at `x`) already computed.
+    fn evaluate_with(&self, x: &[Vec3], mn: &[Option<Vec<Vec3>>]) -> Vec<Vec<Eval>> {
         self.passes
             .iter()
             .enumerate()
@@ -893,12 +898,8 @@ impl Contribution for NodeToSegment {
         blocks: &mut Vec<LocalBlock>,
     ) -> Result<(), FeError> {
         let x = self.positions(state.reference, state.displacements)?;
-        let ev = self.evaluate(&x);
-        let mn = if want_tangent {
-            self.master_normals(&x)
-        } else {
-            vec![None; self.passes.len()]
-        };
+        let mn = self.master_normals(&x);
+        let ev = self.evaluate_with(&x, &mn);
         let mult = self
             .multipliers
             .lock()

@@ -246,13 +246,6 @@ impl Ctx<'_, '_> {
             }
             vs.push(w.iter().map(|x| x / wn).collect());
         }
-        if std::env::var_os("ARTHRO_KRYLOV_DEBUG").is_some() {
-            eprintln!(
-                "  krylov: {k_used} its, |r0|/|b| = {:.2e}, final {:.2e}",
-                beta / bnorm,
-                g[k_used].abs() / bnorm
-            );
-        }
         if k_used == 0 || g[k_used].abs() >= beta {
             return;
         }

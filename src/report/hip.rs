@@ -12,9 +12,9 @@
 use crate::fe::element::HEX8_FACES;
 use crate::measure::Stage;
 use crate::report::figures::{BarChart, MapFigure, MapPanel, project_cup};
+use crate::runner::RunReport;
 use crate::runner::cache::{Cache, Lookup};
 use crate::runner::stages::HipMeshPayload;
-use crate::runner::{RunReport, Status};
 use std::collections::BTreeMap;
 
 /// The acetabular contact pressure of one solved hip case (mm, MPa).
@@ -40,29 +40,26 @@ pub struct HipPressureField {
 /// leaves the case out.
 pub fn hip_pressure_fields(report: &RunReport, cache: &Cache) -> Vec<HipPressureField> {
     let mut out = Vec::new();
+    // a mesh is shared by the cases of one variant: decode it once
+    let mut meshes: BTreeMap<crate::runner::key::Key, Option<HipMeshPayload>> = BTreeMap::new();
     for c in &report.cases {
         let find = |stage: Stage| {
             c.stages
                 .iter()
-                .find(|s| {
-                    s.stage == stage
-                        && matches!(
-                            s.status,
-                            Status::Hit | Status::Computed | Status::Recomputed
-                        )
-                })
+                .find(|s| s.stage == stage && s.status.ok())
                 .and_then(|s| s.key)
         };
         let (Some(mk), Some(sk)) = (find(Stage::Mesh), find(Stage::Solve)) else {
             continue;
         };
-        let (Lookup::Hit(mesh), Lookup::Hit(solve)) = (
-            cache.get(Stage::Mesh.name(), &mk),
-            cache.get(Stage::Solve.name(), &sk),
-        ) else {
-            continue;
-        };
-        let Ok(mesh) = serde_json::from_slice::<HipMeshPayload>(&mesh.payload) else {
+        let mesh = meshes
+            .entry(mk)
+            .or_insert_with(|| match cache.get(Stage::Mesh.name(), &mk) {
+                Lookup::Hit(e) => serde_json::from_slice::<HipMeshPayload>(&e.payload).ok(),
+                _ => None,
+            });
+        let (Some(mesh), Lookup::Hit(solve)) = (mesh.as_ref(), cache.get(Stage::Solve.name(), &sk))
+        else {
             continue;
         };
         let Ok(solve) = serde_json::from_slice::<serde_json::Value>(&solve.payload) else {
