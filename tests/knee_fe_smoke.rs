@@ -1,167 +1,178 @@
-//! Coarse FE smoke solve of the intact synthetic knee at 0° flexion
-//! (Day et al. 2024 loading): 500 N axial load on the femur through a
-//! rigid-body coupling, frictionless cartilage–cartilage node-to-segment
-//! contact under force control (geometric gap closure + relaxing grounding
-//! spring), cartilage neo-Hookean K = 16.67 MPa, G = 1.37 MPa. Bones are
-//! rigid (the smoke test checks the assembly, not the bone model): the
-//! femoral bone is a rigid body with fixed rotations and in-plane
-//! translations (only the axial translation is free), the tibial bone is
-//! fixed. Reports the tibial contact area, peak pressure, medial/lateral
-//! force split and Newton iterations.
+//! Coarse FE solve of the synthetic knee (Day et al. 2024 loading) through
+//! `arthro::runner::knee::compute_knee`: 500 N axial load on the femur
+//! through a rigid-body coupling (rotation prescribed at the flexion of the
+//! placed mesh, in-plane translations held by the fixture, axial
+//! translation free), tibia fixed, frictionless cartilage–cartilage
+//! node-to-segment contact with smoothed master normals, augmented
+//! Lagrangian, strain-free removal of rest overlaps, force control by a
+//! relaxing grounding spring and Newton–Krylov. Cartilage neo-Hookean
+//! K = 16.67 MPa, G = 1.37 MPa; bone St Venant–Kirchhoff E = 100.5·BV/TV MPa
+//! per element, ν = 0.3.
 //!
-//! Status: ignored — it does not converge. Newton stalls (slow linear
-//! residual decrease, |R| ≈ 1e-4–5e-4 N) at load factor λ ≈ 0.040–0.042
-//! (≈ 20 N of 500 N) after cut-backs, in ≈ 70–140 s, with the default
-//! tolerances and with 1e-5 tolerances, one pass or two half passes
-//! (penalty 20.3 MPa/mm = 10·E/h, gap closure 0.060 mm, medial contact
-//! only at that load). Run with
+//! Checks: the axial contact force balances the applied load within 0.1 %
+//! and the medial + lateral split adds up to it; the contact area, peak
+//! pressure and the sensor view are positive and finite.
+//!
+//! Status: ignored — with the improved contact solver the intact 0° case
+//! gets to λ ≈ 0.54 (≈ 270 N of 500 N; deformable bone, ≈ 4 s per Newton
+//! iteration on the loaded 2-core machine, > 250 iterations in 15 min) and
+//! λ ≈ 0.32 with rigid bone (≈ 0.5 s per iteration), then Newton converges
+//! only linearly with line-search steps η ≈ 0.1 and occasional 1–2 mm jumps
+//! of the femur, and the steps are cut back (the old solver stalled at
+//! λ ≈ 0.04). Run with
 //! `cargo test --release --test knee_fe_smoke -- --ignored --nocapture`.
+//!
+//! The harness `knee_case_from_env` (ignored) runs other cases:
+//! `KNEE_FLEXION=10|30`, `KNEE_HOLES=defect|graft|pin` (the paper holes
+//! loaded at that flexion: defect 4, graft 5, pin 6, medial),
+//! `KNEE_BONE=rigid`, solver overrides `KNEE_TOL`, `KNEE_STEP`, `KNEE_MAXIT`:
+//! `KNEE_FLEXION=30 cargo test --release --test knee_fe_smoke -- --ignored --nocapture`.
 
-use arthro::contact::{ContactParameters, GroundingSpring, NodeToSegment, Side};
-use arthro::fe::{
-    Contribution, ElementBlock, Formulation, Material, Model, RigidBody, RotationBc,
-    SolverSettings, solve_with,
-};
-use arthro::geometry::knee::{Condyle, KneeParams, synthesize_knee};
-use arthro::mesh::knee::{KneeMeshParams, mesh_knee};
+use arthro::geometry::knee::paper_holes;
+use arthro::runner::knee::{KneeBone, KneePayload, KneeRecipe, compute_knee};
 use std::time::Instant;
 
-#[test]
-#[ignore = "does not converge yet: Newton stalls near λ ≈ 0.04 (≈ 20 N)"]
-fn intact_knee_at_0deg_under_500n() {
+fn run(recipe: &KneeRecipe) -> arthro::measure::Metrics {
     let t0 = Instant::now();
-    let g = synthesize_knee(&KneeParams::default()).unwrap();
-    let km = mesh_knee(&g, &[], 0.0, &KneeMeshParams::coarse()).unwrap();
-    let hex = &km.mesh;
-    let names = [
-        "femur_bone",
-        "femur_cartilage",
-        "tibia_cartilage",
-        "tibia_bone",
-    ];
-    let mut local = vec![(0usize, 0usize); hex.elements.len()];
-    let mut lists: Vec<Vec<[usize; 8]>> = vec![Vec::new(); 4];
-    for (e, conn) in hex.elements.iter().enumerate() {
-        let b = names
-            .iter()
-            .position(|n| *n == hex.parts[hex.element_part[e]].name)
-            .unwrap();
-        local[e] = (b, lists[b].len());
-        lists[b].push(*conn);
-    }
-    let cartilage = Material::NeoHookean {
-        bulk_modulus: 16.67,
-        shear_modulus: 1.37,
-    };
-    let mut model = Model {
-        nodes: hex.nodes.clone(),
-        ..Model::default()
-    };
-    let mut femur = RigidBody::new("femur", km.placement.translation);
-    femur.rotation = RotationBc::Prescribed([0.0; 3]);
-    femur.translation = [Some(0.0), Some(0.0), None];
-    femur.force = [0.0, 0.0, -500.0];
-    let mut tibia = RigidBody::new("tibia", [0.0; 3]);
-    tibia.rotation = RotationBc::Prescribed([0.0; 3]);
-    tibia.translation = [Some(0.0); 3];
-    model.rigid_bodies = vec![femur, tibia];
-    for (b, name) in names.iter().enumerate() {
-        let material = match b {
-            0 => Material::Rigid { body: 0 },
-            3 => Material::Rigid { body: 1 },
-            _ => cartilage.clone(),
-        };
-        model.blocks.push(ElementBlock {
-            name: name.to_string(),
-            elements: std::mem::take(&mut lists[b]),
-            material,
-            formulation: Formulation::Displacement,
-            modulus_scale: None,
-        });
-    }
-    let faces = |name: &str| -> Vec<(usize, usize, usize)> {
-        hex.face_sets[name]
-            .iter()
-            .map(|&(e, f)| (local[e].0, local[e].1, f as usize))
-            .collect()
-    };
-    let slave = faces("femur_contact");
-    let master = faces("tibia_contact");
-    let params = ContactParameters::default();
-    let mut pair = NodeToSegment::new(&model, &slave, &master, &params).unwrap();
-    let closed = pair
-        .close_gap_along(&model, Side::Slave, [0.0, 0.0, -1.0])
-        .unwrap();
-    let spring = GroundingSpring::automatic(&model, 0, pair.node_stiffness()).unwrap();
-    let extras: [&dyn Contribution; 2] = [&pair, &spring];
-    // Engineering tolerances (relative 1e-5 on residual and displacement):
-    // with the defaults (1e-8) Newton stalls in linear convergence at
-    // |R| ≈ 5e-4 N near λ ≈ 0.04 on this mesh.
-    let settings = SolverSettings {
-        initial_step: 0.1,
-        max_iterations: 30,
-        residual_tol: 1e-5,
-        displacement_tol: 1e-5,
-        energy_tol: 1e-10,
-        ..SolverSettings::default()
-    };
-    let report = |it: &arthro::fe::IterationReport| {
-        eprintln!(
-            "load {:.3}, Newton iteration {}, |R| = {:.2e}",
-            it.load_factor, it.iteration, it.residual_norm
+    let progress = |line: &str| eprintln!("{line}");
+    let p = compute_knee(recipe, &progress).unwrap_or_else(|e| {
+        panic!(
+            "knee FE solve failed after {:.1} s: {e}",
+            t0.elapsed().as_secs_f64()
         )
-    };
+    });
+    let m = p.metrics;
+    let secs = t0.elapsed().as_secs_f64();
+    let mpa = |k: &str| m[k] * 1e-6;
+    let mm2 = |k: &str| m[k] * 1e6;
     println!(
-        "mesh: {} nodes, {} elements, {} contact faces (femur) / {} (tibia), gap closure {closed:.4} mm, penalty {:.3e}",
-        hex.nodes.len(),
-        hex.elements.len(),
-        slave.len(),
-        master.len(),
-        pair.penalty()
+        "flexion {}°, {} holes, bone {:?}: {:.1} s, {} Newton iterations; contact force {:.3} N of {:.1} N; \
+         FE area {:.1} mm² (medial {:.1}, lateral {:.1}), peak {:.2} MPa, mean {:.2} MPa; \
+         force medial {:.1} N / lateral {:.1} N; sensor area {:.1} mm² (medial {:.1}, lateral {:.1}), \
+         peak {:.2} MPa, force {:.1} N (medial {:.1}, lateral {:.1})",
+        recipe.flexion_deg,
+        recipe.holes.len(),
+        recipe.bone,
+        secs,
+        m["newton_iterations"],
+        m["contact_force"],
+        m["applied_force"],
+        mm2("contact_area"),
+        mm2("contact_area_medial"),
+        mm2("contact_area_lateral"),
+        mpa("peak_pressure"),
+        mpa("mean_pressure"),
+        m["contact_force_medial"],
+        m["contact_force_lateral"],
+        mm2("sensor_contact_area"),
+        mm2("sensor_contact_area_medial"),
+        mm2("sensor_contact_area_lateral"),
+        mpa("sensor_peak_pressure"),
+        m["sensor_force"],
+        m["sensor_force_medial"],
+        m["sensor_force_lateral"],
     );
-    let sol = match solve_with(&model, &settings, &extras, Some(&report)) {
-        Ok(s) => s,
-        Err(e) => {
-            println!(
-                "solve failed after {:.1} s: {e}",
-                t0.elapsed().as_secs_f64()
-            );
-            panic!("knee FE smoke solve did not converge: {e}");
-        }
-    };
-    let res = pair.results(&model, &sol.displacements).unwrap();
-    let first = &res[0];
-    let tib = &hex.face_sets["tibia_contact"];
-    let (mut area, mut peak) = (0.0, 0.0f64);
-    let mut split = [0.0f64; 2];
-    let mut area_split = [0.0f64; 2];
-    for mf in &first.master {
-        if mf.pressure > 0.0 {
-            let k = match km.element_condyle[tib[mf.face].0] {
-                Condyle::Medial => 0,
-                Condyle::Lateral => 1,
-            };
-            area += mf.area;
-            area_split[k] += mf.area;
-            split[k] += mf.pressure * mf.area;
-            peak = peak.max(mf.pressure);
-        }
+    println!("summary: {}", p.summary);
+    let payload = KneePayload::decode(&p.payload).unwrap();
+    assert_eq!(
+        payload.sensor_map.values.len(),
+        payload.sensor_map.rows * payload.sensor_map.cols
+    );
+    let f = m["contact_force"];
+    assert!(
+        (f / m["applied_force"] - 1.0).abs() < 1e-3,
+        "contact force {f} N vs applied {} N",
+        m["applied_force"]
+    );
+    let split = m["contact_force_medial"] + m["contact_force_lateral"];
+    assert!((split / f - 1.0).abs() < 1e-6, "split {split} vs {f}");
+    for k in [
+        "contact_area",
+        "peak_pressure",
+        "sensor_contact_area",
+        "sensor_force",
+    ] {
+        assert!(m[k] > 0.0 && m[k].is_finite(), "{k} = {}", m[k]);
     }
-    let fz: f64 = res.iter().map(|r| r.total_force[2]).sum();
-    let total = split[0] + split[1];
-    println!(
-        "converged in {:.1} s: {} Newton iterations, {} load steps; contact force z {fz:.1} N; \
-         tibial contact area {area:.1} mm² (medial {:.1}, lateral {:.1}); peak pressure {peak:.2} MPa; \
-         medial/lateral load {:.0}% / {:.0}%; femur translation {:?}",
-        t0.elapsed().as_secs_f64(),
-        sol.history.iterations.len(),
-        sol.history.steps.len(),
-        area_split[0],
-        area_split[1],
-        100.0 * split[0] / total,
-        100.0 * split[1] / total,
-        sol.rigid_bodies.first().map(|b| b.translation)
-    );
-    assert!((fz.abs() - 500.0).abs() < 5.0, "contact force {fz}");
-    assert!(area > 0.0 && peak > 0.0 && peak.is_finite());
+    m
+}
+
+#[test]
+#[ignore = "does not converge yet: Newton stalls near λ ≈ 0.3–0.55 of 500 N (line-search cut-backs)"]
+fn intact_knee_at_0deg_under_500n() {
+    run(&KneeRecipe::default());
+}
+
+#[test]
+#[ignore = "harness: configure with KNEE_FLEXION, KNEE_HOLES, KNEE_BONE"]
+fn knee_case_from_env() {
+    let mut r = KneeRecipe::default();
+    if let Ok(v) = std::env::var("KNEE_FLEXION") {
+        r.flexion_deg = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("KNEE_HOLES") {
+        let h = paper_holes();
+        let mut hole = match v.as_str() {
+            "defect" => h[3],
+            "graft" => h[4],
+            "pin" => h[5],
+            other => panic!("KNEE_HOLES={other}"),
+        };
+        // drilled where it is loaded along its axis at this flexion
+        hole.site.flexion_deg = r.flexion_deg;
+        r.holes = vec![hole];
+    }
+    if let Ok(v) = std::env::var("KNEE_TOL") {
+        let t: f64 = v.parse().unwrap();
+        r.settings.residual_tol = t;
+        r.settings.displacement_tol = t;
+        r.settings.energy_tol = t * t;
+    }
+    if let Ok(v) = std::env::var("KNEE_STEP") {
+        r.settings.initial_step = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("KNEE_MAXIT") {
+        r.settings.max_iterations = v.parse().unwrap();
+    }
+    if std::env::var("KNEE_BONE").as_deref() == Ok("rigid") {
+        r.bone = KneeBone::Rigid;
+    }
+    run(&r);
+}
+
+/// Every case of `studies/day2024_knee.study` plans a knee recipe whose
+/// holes fit the geometry, and the runner plans one solve stage for it.
+#[test]
+fn day2024_study_cases_plan_knee_recipes() {
+    use arthro::runner::{Pipeline, StagePlan, stages::StandardPipeline};
+    let src = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/studies/day2024_knee.study"
+    ))
+    .unwrap();
+    let study = arthro::study::check_source(&src).unwrap();
+    let cases = arthro::study::expand(&study);
+    assert_eq!(cases.len(), 12);
+    for case in &cases {
+        let r = arthro::runner::knee::knee_recipe(case)
+            .unwrap_or_else(|e| panic!("{}: {e}", case.name));
+        assert_eq!(r.force, 500.0);
+        assert_eq!(
+            r.holes.len(),
+            usize::from(case.variant.kind != "intact"),
+            "{}",
+            case.name
+        );
+        let g = arthro::geometry::knee::synthesize_knee(&r.knee).unwrap();
+        for h in &r.holes {
+            h.validate(&g)
+                .unwrap_or_else(|e| panic!("{}: {e}", case.name));
+            assert!((h.site.flexion_deg - r.flexion_deg).abs() < 1e-9);
+        }
+        let plan = StandardPipeline.plan(case);
+        assert_eq!(plan.len(), 1, "{}", case.name);
+        assert!(matches!(&plan[0], StagePlan::Run(p) if p.params.get("knee").is_some()));
+    }
+    let names: Vec<&str> = cases.iter().map(|c| c.name.as_str()).collect();
+    assert!(names.contains(&"defect/flex10"), "{names:?}");
 }

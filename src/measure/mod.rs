@@ -248,6 +248,94 @@ pub const METRICS: &[MetricSpec] = &[
         Stage::Solve,
         "Newton iterations of the solve, all load steps",
     ),
+    m(
+        "contact_area_medial",
+        D::AREA,
+        Stage::Solve,
+        "knee: tibial contact area above the threshold, medial compartment",
+    ),
+    m(
+        "contact_area_lateral",
+        D::AREA,
+        Stage::Solve,
+        "knee: tibial contact area above the threshold, lateral compartment",
+    ),
+    m(
+        "contact_force_medial",
+        D::FORCE,
+        Stage::Solve,
+        "knee: axial contact force on the medial tibial compartment",
+    ),
+    m(
+        "contact_force_lateral",
+        D::FORCE,
+        Stage::Solve,
+        "knee: axial contact force on the lateral tibial compartment",
+    ),
+    m(
+        "sensor_contact_area",
+        D::AREA,
+        Stage::Solve,
+        "knee: simulated pressure-film contact area (active sensels x pitch^2)",
+    ),
+    m(
+        "sensor_contact_area_medial",
+        D::AREA,
+        Stage::Solve,
+        "knee: simulated pressure-film contact area, medial compartment",
+    ),
+    m(
+        "sensor_contact_area_lateral",
+        D::AREA,
+        Stage::Solve,
+        "knee: simulated pressure-film contact area, lateral compartment",
+    ),
+    m(
+        "sensor_peak_pressure",
+        D::PRESSURE,
+        Stage::Solve,
+        "knee: largest simulated sensel reading",
+    ),
+    m(
+        "sensor_mean_pressure",
+        D::PRESSURE,
+        Stage::Solve,
+        "knee: mean simulated sensel reading over active sensels",
+    ),
+    m(
+        "sensor_force",
+        D::FORCE,
+        Stage::Solve,
+        "knee: force read by the simulated film (sum of readings x pitch^2)",
+    ),
+    m(
+        "sensor_force_medial",
+        D::FORCE,
+        Stage::Solve,
+        "knee: force read by the simulated film, medial compartment",
+    ),
+    m(
+        "sensor_force_lateral",
+        D::FORCE,
+        Stage::Solve,
+        "knee: force read by the simulated film, lateral compartment",
+    ),
+];
+
+/// Metrics only the knee solve reports.
+const KNEE_ONLY: &[&str] = &[
+    "contact_area_medial",
+    "contact_area_lateral",
+    "contact_force_medial",
+    "contact_force_lateral",
+    "sensor_contact_area",
+    "sensor_contact_area_medial",
+    "sensor_contact_area_lateral",
+    "sensor_peak_pressure",
+    "sensor_mean_pressure",
+    "sensor_force",
+    "sensor_force_medial",
+    "sensor_force_lateral",
 ];
 
 /// The spec of a metric by name.
@@ -273,7 +361,16 @@ pub fn unavailable(metric: &str, specimen_kind: &str, dea: bool) -> Option<&'sta
         "max_volume_change",
     ];
     let spec = metric_spec_stage(metric)?;
+    if specimen_kind != "synthetic_knee" && KNEE_ONLY.contains(&metric) {
+        return Some("is a knee metric");
+    }
     match specimen_kind {
+        "synthetic_knee" if spec == Stage::Geometry => Some("is a hip geometry metric"),
+        "synthetic_knee" if spec == Stage::Mesh => {
+            Some("is not reported: the knee solve meshes in one go")
+        }
+        "synthetic_knee" if BLOCK.contains(&metric) => Some("is a block-compression metric"),
+        "synthetic_knee" if metric == "contact_ap" => Some("is a hip metric"),
         "synthetic_hip" if dea && metric == "newton_iterations" => {
             Some("is not reported by the DEA solver")
         }

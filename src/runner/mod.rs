@@ -10,6 +10,7 @@
 
 pub mod cache;
 pub mod key;
+pub mod knee;
 pub mod stages;
 
 use crate::measure::{Metrics, Stage};

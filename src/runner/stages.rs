@@ -33,10 +33,26 @@ const MESH_CODE: &[&str] = &[
 const SOLVE_CODE: &[&str] = &["src/fe", "src/runner/stages", "Cargo.lock"];
 const DEA_CODE: &[&str] = &["src/dea", "src/geometry", "src/runner/stages", "Cargo.lock"];
 const HIP_FE_CODE: &[&str] = &["src/fe", "src/contact", "src/runner/stages", "Cargo.lock"];
+const KNEE_CODE: &[&str] = &[
+    "src/geometry",
+    "src/mesh",
+    "src/fe",
+    "src/contact",
+    "src/measure",
+    "src/runner/knee",
+    "Cargo.lock",
+];
 
 /// Every source path that some stage's salt names (checked by a test: a
 /// misspelt path would silently never change its salt).
-pub const CODE_PATHS: &[&[&str]] = &[GEOMETRY_CODE, MESH_CODE, SOLVE_CODE, DEA_CODE, HIP_FE_CODE];
+pub const CODE_PATHS: &[&[&str]] = &[
+    GEOMETRY_CODE,
+    MESH_CODE,
+    SOLVE_CODE,
+    DEA_CODE,
+    HIP_FE_CODE,
+    KNEE_CODE,
+];
 
 /// The current salts of every stage (for `cache gc`); a stage has one per
 /// implementation (the solve stage: FE and DEA).
@@ -46,7 +62,12 @@ pub fn salts() -> BTreeMap<&'static str, Vec<String>> {
         ("mesh", vec![salt(MESH_CODE)]),
         (
             "solve",
-            vec![salt(SOLVE_CODE), salt(DEA_CODE), salt(HIP_FE_CODE)],
+            vec![
+                salt(SOLVE_CODE),
+                salt(DEA_CODE),
+                salt(HIP_FE_CODE),
+                salt(KNEE_CODE),
+            ],
         ),
     ])
 }
@@ -175,6 +196,14 @@ impl super::Pipeline for StandardPipeline {
             })
         };
         match case.specimen.kind.as_str() {
+            // geometry, mesh and solve of a knee run in one stage
+            "synthetic_knee" => vec![match super::knee::knee_recipe(case) {
+                Ok(r) => stage(Stage::Solve, to_value(&r), KNEE_CODE),
+                Err(reason) => StagePlan::NotComputable {
+                    stage: Stage::Solve,
+                    reason,
+                },
+            }],
             "layered_block" => vec![
                 stage(
                     Stage::Geometry,
@@ -240,6 +269,9 @@ impl super::Pipeline for StandardPipeline {
                 let geometry: GeometryPayload = serde_json::from_slice(up)
                     .map_err(|e| fail(Stage::Mesh, format!("geometry payload: {e}")))?;
                 compute_mesh(&geometry, &recipe).map(|(p, _)| p)
+            }
+            (Stage::Solve, _) if stage.params.get("knee").is_some() => {
+                super::knee::compute_knee(&from_params(stage)?, progress)
             }
             (Stage::Solve, _) if stage.params.get("hip_fe").is_some() => {
                 let recipe: HipFeRecipe = from_params(stage)?;

@@ -147,6 +147,46 @@ const LOAD_FIELDS: &[FieldSpec] = &[
 
 const VARIANT_THICKNESS: &[FieldSpec] = &[opt("thickness", Number(D::LENGTH))];
 
+const KNEE_FIELDS: &[FieldSpec] = &[
+    def("seed", Integer, 1.0),
+    req("cartilage", MaterialRef),
+    def("bone_k", Number(D::PRESSURE), 100.5e6),
+    def("bone_nu", Number(D::NONE), 0.3),
+    opt("rigid_bone", Flag),
+    opt("placement_gap", Number(D::LENGTH)),
+];
+
+/// Where a knee hole is and how big (the fill fields follow per kind).
+const HOLE_FIELDS: &[FieldSpec] = &[
+    choice("condyle", &["medial", "lateral"], "medial"),
+    def("offset", Number(D::LENGTH), 0.0),
+    opt("site_flexion", Number(D::ANGLE)),
+    def("diameter", Number(D::LENGTH), 6.35e-3),
+    def("depth", Number(D::LENGTH), 10e-3),
+];
+
+const GRAFT_FIELDS: &[FieldSpec] = &[
+    choice("condyle", &["medial", "lateral"], "medial"),
+    def("offset", Number(D::LENGTH), 0.0),
+    opt("site_flexion", Number(D::ANGLE)),
+    def("diameter", Number(D::LENGTH), 6.35e-3),
+    def("depth", Number(D::LENGTH), 10e-3),
+    def("length", Number(D::LENGTH), 10e-3),
+    def("recess", Number(D::LENGTH), 0.0),
+    def("bvtv", Number(D::NONE), 0.646),
+];
+
+const PIN_FIELDS: &[FieldSpec] = &[
+    choice("condyle", &["medial", "lateral"], "medial"),
+    def("offset", Number(D::LENGTH), 0.0),
+    opt("site_flexion", Number(D::ANGLE)),
+    def("diameter", Number(D::LENGTH), 6.35e-3),
+    def("depth", Number(D::LENGTH), 10e-3),
+    def("length", Number(D::LENGTH), 10e-3),
+    def("recess", Number(D::LENGTH), 0.0),
+    choice("material", &["steel", "rigid"], "steel"),
+];
+
 /// Every block the language knows.
 pub const BLOCKS: &[BlockSpec] = &[
     BlockSpec {
@@ -185,6 +225,11 @@ pub const BLOCKS: &[BlockSpec] = &[
                     req("cartilage", MaterialRef),
                     req("bone", MaterialRef),
                 ],
+            },
+            KindSpec {
+                name: "synthetic_knee",
+                doc: "a seeded synthetic tibiofemoral joint with cartilage; bone E = bone_k x BV/TV",
+                fields: KNEE_FIELDS,
             },
         ],
     },
@@ -260,6 +305,26 @@ pub const BLOCKS: &[BlockSpec] = &[
                 doc: "block compression with lateral faces held in their normal direction",
                 fields: &[],
             },
+            KindSpec {
+                name: "intact",
+                doc: "knee as it is",
+                fields: &[],
+            },
+            KindSpec {
+                name: "defect",
+                doc: "knee with an empty drilled hole (osteochondral defect)",
+                fields: HOLE_FIELDS,
+            },
+            KindSpec {
+                name: "graft",
+                doc: "knee with an osteochondral graft in a drilled hole",
+                fields: GRAFT_FIELDS,
+            },
+            KindSpec {
+                name: "pin",
+                doc: "knee with a metal pin in a drilled hole",
+                fields: PIN_FIELDS,
+            },
         ],
     },
     BlockSpec {
@@ -286,6 +351,14 @@ pub const BLOCKS: &[BlockSpec] = &[
                 name: "static",
                 doc: "a static load of given force",
                 fields: LOAD_FIELDS,
+            },
+            KindSpec {
+                name: "axial",
+                doc: "knee: axial force on the femur at a flexion angle",
+                fields: &[
+                    req("force", Number(D::FORCE)),
+                    def("flexion", Number(D::ANGLE), 0.0),
+                ],
             },
             KindSpec {
                 name: "compression",
@@ -348,6 +421,9 @@ pub fn keywords() -> impl Iterator<Item = &'static str> {
 pub fn applies_to(keyword: &str, kind: &str) -> &'static [&'static str] {
     match (keyword, kind) {
         ("variant", "unconfined" | "confined") | ("load", "compression") => &["layered_block"],
+        ("variant", "intact" | "defect" | "graft" | "pin") | ("load", "axial") => {
+            &["synthetic_knee"]
+        }
         ("variant", _) | ("load", _) => &["synthetic_hip"],
         _ => &[],
     }
