@@ -286,6 +286,21 @@ pub fn grid(
     origin: [f64; 3],
     values: &[f64],
 ) -> Value {
+    grid_rotated(frame_id, rows, cols, pitch_m, origin, 0.0, values)
+}
+
+/// [`grid`] turned by `yaw` (rad) about the frame's +z axis at `origin`:
+/// the grid's columns run along `(cos yaw, sin yaw, 0)`, its rows along
+/// `(−sin yaw, cos yaw, 0)` (the pose's orientation is that rotation).
+pub fn grid_rotated(
+    frame_id: &str,
+    rows: usize,
+    cols: usize,
+    pitch_m: f64,
+    origin: [f64; 3],
+    yaw: f64,
+    values: &[f64],
+) -> Value {
     let n = rows.saturating_mul(cols);
     let mut data = Vec::with_capacity(n * 4);
     for i in 0..n {
@@ -295,7 +310,10 @@ pub fn grid(
     json!({
         "timestamp": zero_time(),
         "frame_id": frame_id,
-        "pose": identity_pose(origin),
+        "pose": {
+            "position": {"x": origin[0], "y": origin[1], "z": origin[2]},
+            "orientation": {"x": 0.0, "y": 0.0, "z": (0.5 * yaw).sin(), "w": (0.5 * yaw).cos()}
+        },
         "column_count": cols,
         "cell_size": {"x": pitch_m, "y": pitch_m},
         "row_stride": cols * 4,
@@ -303,6 +321,23 @@ pub fn grid(
         "fields": [{"name": "pressure", "offset": 0, "type": FLOAT32}],
         "data": base64_encode(&data),
     })
+}
+
+/// A `foxglove.Grid` of a knee's simulated pressure film (`map`, SI): cells
+/// of the sensel pitch, values in Pa (below-threshold sensels are 0), the
+/// grid's corner and rotation in the plateau plane `z = 0` of `frame_id`
+/// (the tibia frame, metres). Row 0 is the map's row 0, as in the sensor
+/// model ([`crate::measure::sensor::SensorSpec`]).
+pub fn sensor_grid(frame_id: &str, map: &crate::measure::sensor::SensorMap) -> Value {
+    grid_rotated(
+        frame_id,
+        map.rows,
+        map.cols,
+        map.pitch,
+        [map.origin[0], map.origin[1], 0.0],
+        map.rotation,
+        &map.values,
+    )
 }
 
 /// Channel ids of the two Foxglove channels in one MCAP writer.
@@ -490,6 +525,46 @@ mod tests {
             short["data"].as_str().unwrap().len(),
             16usize.div_ceil(3) * 4
         );
+    }
+
+    #[test]
+    fn sensor_grid_of_a_knee_map_validates_and_is_posed() {
+        use crate::measure::sensor::{PressureField, SensorSpec, sense};
+        let field = PressureField::from_quads(
+            vec![[-0.01, -0.01], [0.01, -0.01], [0.01, 0.01], [-0.01, 0.01]],
+            vec![2e6, 1e6, 2e6, 0.0],
+            &[[0, 1, 2, 3]],
+        )
+        .unwrap();
+        let mut spec = SensorSpec::centred(8, 12, 1.27e-3, [0.0, 0.0], 0.3);
+        spec.threshold = 0.1e6;
+        let map = sense(&spec, &field).unwrap();
+        let msg = sensor_grid("tibia", &map);
+        let schema: Value = serde_json::from_str(GRID_SCHEMA).unwrap();
+        validate(&schema, &msg, "$").unwrap();
+        assert_eq!(msg["frame_id"], "tibia");
+        assert_eq!(msg["column_count"], 12);
+        assert_eq!(msg["row_stride"], 48);
+        assert_eq!(msg["cell_size"]["x"], 1.27e-3);
+        assert_eq!(msg["pose"]["position"]["x"], map.origin[0]);
+        assert_eq!(msg["pose"]["position"]["y"], map.origin[1]);
+        assert_eq!(msg["pose"]["position"]["z"], 0.0);
+        // a yaw of 0.3 rad about +z, unit quaternion
+        let q = &msg["pose"]["orientation"];
+        let (z, w) = (q["z"].as_f64().unwrap(), q["w"].as_f64().unwrap());
+        assert!((2.0 * z.atan2(w) - 0.3).abs() < 1e-12);
+        assert_eq!((q["x"].as_f64(), q["y"].as_f64()), (Some(0.0), Some(0.0)));
+        // the data are the map's values in Pa, as f32, row-major
+        let mut bytes = Vec::new();
+        for v in &map.values {
+            bytes.extend_from_slice(&(*v as f32).to_le_bytes());
+        }
+        assert_eq!(msg["data"].as_str().unwrap(), base64_encode(&bytes));
+        assert!(map.values.iter().any(|&v| v > 1e6));
+        // an unrotated map keeps the identity orientation of `grid`
+        let flat = grid("tibia", 1, 1, 1e-3, [0.0; 3], &[1.0]);
+        assert_eq!(flat["pose"]["orientation"]["w"], 1.0);
+        assert_eq!(flat["pose"]["orientation"]["z"], 0.0);
     }
 
     #[test]
