@@ -32,6 +32,16 @@ pub struct HipPressureField {
     pub triangles: Vec<[usize; 3]>,
     /// Contact pressure at each vertex (MPa).
     pub values: Vec<f64>,
+    /// Displacement of each vertex (mm), from the solve payload; empty when
+    /// the payload has none (older cache entries).
+    pub displacements: Vec<[f64; 3]>,
+    /// Part index (into the mesh's parts) of the element under each
+    /// triangle, for the ParaView export's `part` cell data.
+    pub triangle_part: Vec<usize>,
+    /// Contact pressure of the face each triangle comes from (MPa, zero at
+    /// or below the threshold): the solver's face value, before the nodal
+    /// averaging of `values`.
+    pub triangle_pressure: Vec<f64>,
 }
 
 /// Pressure fields of every hip case whose FE solve has a result in
@@ -85,6 +95,9 @@ pub fn hip_pressure_fields(report: &RunReport, cache: &Cache) -> Vec<HipPressure
         let mut sum = Vec::new();
         let mut count = Vec::new();
         let mut triangles = Vec::new();
+        let mut nodes = Vec::new();
+        let mut triangle_part = Vec::new();
+        let mut triangle_pressure = Vec::new();
         for (k, &(e, f)) in faces.iter().enumerate() {
             let conn = mesh.mesh.elements[e];
             let q: Vec<usize> = HEX8_FACES[f as usize]
@@ -93,6 +106,7 @@ pub fn hip_pressure_fields(report: &RunReport, cache: &Cache) -> Vec<HipPressure
                     let n = conn[i];
                     *index.entry(n).or_insert_with(|| {
                         vertices.push(mesh.mesh.nodes[n]);
+                        nodes.push(n);
                         sum.push(0.0);
                         count.push(0usize);
                         vertices.len() - 1
@@ -110,7 +124,27 @@ pub fn hip_pressure_fields(report: &RunReport, cache: &Cache) -> Vec<HipPressure
             }
             triangles.push([q[0], q[1], q[2]]);
             triangles.push([q[0], q[2], q[3]]);
+            let part = mesh.mesh.element_part.get(e).copied().unwrap_or(0);
+            triangle_part.extend([part, part]);
+            triangle_pressure.extend([p, p]);
         }
+        let displacements: Vec<[f64; 3]> = solve["displacements_mm"]
+            .as_array()
+            .map(|all| {
+                nodes
+                    .iter()
+                    .map_while(|&n| {
+                        let d = all.get(n)?.as_array()?;
+                        Some([
+                            d.first()?.as_f64()?,
+                            d.get(1)?.as_f64()?,
+                            d.get(2)?.as_f64()?,
+                        ])
+                    })
+                    .collect()
+            })
+            .filter(|d: &Vec<[f64; 3]>| d.len() == nodes.len())
+            .unwrap_or_default();
         let values = sum
             .iter()
             .zip(&count)
@@ -123,6 +157,9 @@ pub fn hip_pressure_fields(report: &RunReport, cache: &Cache) -> Vec<HipPressure
             vertices,
             triangles,
             values,
+            displacements,
+            triangle_part,
+            triangle_pressure,
         });
     }
     out

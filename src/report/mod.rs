@@ -1,8 +1,12 @@
-//! Reports: the tables a run prints, in plain text, and the figures
-//! (pressure maps, bar charts) drawn as PNG by [`figures`].
+//! Reports: the tables a run prints, in plain text, the figures (pressure
+//! maps, bar charts) drawn as PNG by [`figures`] for the hip ([`hip`]) and
+//! the knee ([`knee`]), and the ParaView files of solved cases
+//! ([`paraview`]).
 
 pub mod figures;
 pub mod hip;
+pub mod knee;
+pub mod paraview;
 
 use crate::claims::{ClaimOutcome, Verdict};
 use crate::measure::{self, Metrics};
