@@ -328,6 +328,9 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
             }
         }
     }
+    let knee = report::knee::knee_cases(&report, &cache);
+    knee_outputs(&s.name, &knee, &path, &mut messages);
+    paraview_outputs(&path, &fields, &knee);
     record::write_mcap(&path, &messages)
         .map_err(|e| format!("error: could not write the run log: {e}"))?;
     println!("run log: {}", path.display());
@@ -336,6 +339,69 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// The knee outputs of a run whose log goes to `run_log`: one
+/// `foxglove.Grid` of the film per solved knee case (appended to
+/// `messages`), and the figures `<stamp>-knee-maps.png` (Day 2024 Fig. 7)
+/// and `<stamp>-knee-areas.png` (Fig. 8), where unsolved cases show as not
+/// computed. Nothing when no knee case has a result; a figure that cannot
+/// be drawn is a warning.
+fn knee_outputs(
+    study: &str,
+    knee: &[report::knee::KneeCase],
+    run_log: &Path,
+    messages: &mut Vec<(String, serde_json::Value)>,
+) {
+    if knee.iter().all(|c| c.payload.is_none()) {
+        return;
+    }
+    for p in knee.iter().filter_map(|c| c.payload.as_ref()) {
+        messages.push((
+            record::foxglove::GRID_TOPIC.to_string(),
+            record::foxglove::sensor_grid("tibia", &p.sensor_map),
+        ));
+    }
+    let stem = run_log.with_extension("");
+    let figure = |suffix: &str| format!("{}-{suffix}.png", stem.display());
+    let maps = figure("knee-maps");
+    let areas = figure("knee-areas");
+    for (file, r) in [
+        (
+            maps.clone(),
+            report::figures::render_maps(&report::knee::knee_maps(study, knee), Path::new(&maps)),
+        ),
+        (
+            areas.clone(),
+            report::figures::render_bars(
+                &report::knee::knee_area_bars(study, knee),
+                Path::new(&areas),
+            ),
+        ),
+    ] {
+        match r {
+            Ok(()) => println!("figure: {file}"),
+            Err(e) => eprintln!("warning: could not draw {file}: {e}"),
+        }
+    }
+}
+
+/// The ParaView files of a run whose log goes to `run_log`: one `.vtu` per
+/// solved hip or knee case and a `.pvd` collection of them
+/// ([`report::paraview::write_pressure_vtus`]); a failure is a warning.
+fn paraview_outputs(
+    run_log: &Path,
+    hip: &[report::hip::HipPressureField],
+    knee: &[report::knee::KneeCase],
+) {
+    match report::paraview::write_pressure_vtus(&run_log.with_extension(""), hip, knee) {
+        Ok(files) => {
+            if let Some(pvd) = files.last() {
+                println!("paraview: {} ({} cases)", pvd.display(), files.len() - 1);
+            }
+        }
+        Err(e) => eprintln!("warning: could not write the ParaView files: {e}"),
+    }
 }
 
 fn show(file: &Path) -> Result<ExitCode, String> {
