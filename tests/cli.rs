@@ -50,6 +50,29 @@ fn run_show_export_and_cache_commands() {
         .expect("run log line")
         .to_string();
     assert!(dir.path().join(&log).exists());
+    // ParaView: one .vtu per solved case, listed by the .pvd next to the log
+    let pvd = out
+        .lines()
+        .find_map(|l| l.strip_prefix("paraview: "))
+        .and_then(|l| l.strip_suffix(" (3 cases)"))
+        .expect("paraview line")
+        .to_string();
+    let pvd_path = dir.path().join(&pvd);
+    let text = std::fs::read_to_string(&pvd_path).unwrap();
+    let files: Vec<&str> = text
+        .split("file=\"")
+        .skip(1)
+        .filter_map(|s| s.split('"').next())
+        .collect();
+    assert_eq!(files.len(), 3, "{text}");
+    for f in files {
+        let vtu = std::fs::read_to_string(pvd_path.parent().unwrap().join(f)).unwrap();
+        assert!(vtu.contains("Name=\"pressure_mpa\""), "{f}");
+        assert!(
+            vtu.contains("Name=\"displacement_mm\" NumberOfComponents=\"3\""),
+            "{f}"
+        );
+    }
 
     let (ok, out, _) = arthro(dir.path(), &["run", "-q", "--only", "ssm/*", study]);
     assert!(ok);
