@@ -251,6 +251,12 @@ fn knee_outputs_from_the_cache() {
 
     if let Ok(dir) = std::env::var("ARTHRO_FIGURE_DIR") {
         let dir = Path::new(&dir);
+        // a one-case run (`--only intact/flex0`) gives a narrow figure
+        figures::render_maps(
+            &knee::knee_maps(&study.name, &cases[..1]),
+            &dir.join("one-knee-maps.png"),
+        )
+        .unwrap();
         std::fs::write(dir.join("study-knee-maps.png"), &first.0).unwrap();
         std::fs::write(dir.join("study-knee-areas.png"), &first.1).unwrap();
     }

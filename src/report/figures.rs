@@ -643,6 +643,18 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FigureError> {
     Ok(())
 }
 
+/// Horizontal centre of a title `title_w` pixels wide on a picture
+/// `width` wide: `wanted` (the centre of the plot area), moved just enough
+/// to keep 16 px of margin on both sides, so a title longer than the plot
+/// area is never cut off (the picture is made at least `title_w + 32`
+/// wide for it).
+fn title_centre(wanted: usize, title_w: usize, width: usize) -> f64 {
+    let half = title_w as f64 / 2.0;
+    let lo = half + 16.0;
+    let hi = (width as f64 - half - 16.0).max(lo);
+    (wanted as f64).clamp(lo, hi)
+}
+
 fn check_size(w: usize, h: usize) -> Result<(), FigureError> {
     if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
         return Err(FigureError::Invalid(format!(
@@ -774,7 +786,8 @@ pub fn encode_maps(fig: &MapFigure) -> Result<Vec<u8>, FigureError> {
     let right = 28 + bar_w + (8 + tick_w).max(nc_w.saturating_sub(bar_w) + 4) + 10 + label_h + 16;
     let bar_h = grid_h.clamp(120.min(grid_h), 460);
 
-    let width = left + grid_w + right;
+    let title_w = tf.width(&fig.title, TITLE_PX).ceil() as usize;
+    let width = (left + grid_w + right).max(title_w + 32);
     let height = top + grid_h.max(bar_h + 40) + 16;
     check_size(width, height)?;
     let mut c = Canvas::new(width, height, WHITE);
@@ -783,7 +796,7 @@ pub fn encode_maps(fig: &MapFigure) -> Result<Vec<u8>, FigureError> {
         tf.draw(
             &mut c,
             &fig.title,
-            (left + grid_w / 2) as f64,
+            title_centre(left + grid_w / 2, title_w, width),
             14.0,
             TITLE_PX,
             INK,
@@ -1126,6 +1139,8 @@ pub fn encode_bars(chart: &BarChart) -> Result<Vec<u8>, FigureError> {
         } else {
             0
         };
+    let title_w = tf.width(&chart.title, TITLE_PX).ceil() as usize;
+    let width = width.max(title_w + 32);
     let height = (top + plot_h + 8 + group_h + 18).max(top + legend_rows * 22 + 16);
     check_size(width, height)?;
     let mut c = Canvas::new(width, height, WHITE);
@@ -1138,7 +1153,7 @@ pub fn encode_bars(chart: &BarChart) -> Result<Vec<u8>, FigureError> {
         tf.draw(
             &mut c,
             &chart.title,
-            (left + plot_w / 2) as f64,
+            title_centre(left + plot_w / 2, title_w, width),
             16.0,
             TITLE_PX,
             INK,
@@ -1643,6 +1658,44 @@ mod tests {
             p.values.pop();
         }
         assert!(matches!(encode_maps(&bad), Err(FigureError::Invalid(_))));
+    }
+
+    #[test]
+    fn long_titles_are_not_cut_off() {
+        let title =
+            "a long figure title that is much wider than a single map cell or a small chart";
+        let tf = Typeface::load().unwrap();
+        let title_w = tf.width(title, TITLE_PX).ceil() as u32;
+        let maps = MapFigure {
+            rows: vec!["r".into()],
+            cols: vec!["c".into()],
+            panels: vec![None],
+            unit: "MPa".into(),
+            vmax: None,
+            title: title.into(),
+        };
+        let bars = BarChart {
+            title: title.into(),
+            y_label: "y".into(),
+            groups: vec!["g".into()],
+            series: vec!["s".into()],
+            values: vec![vec![Some(1.0)]],
+            reference: Vec::new(),
+        };
+        for png in [encode_maps(&maps).unwrap(), encode_bars(&bars).unwrap()] {
+            let (w, _, px) = decode(&png);
+            assert!(w >= title_w + 32, "{w} px for a {title_w} px title");
+            // the title band's outer 12 px columns stay white: nothing is clipped
+            let band = (tf.height(TITLE_PX) as usize) + 16;
+            for y in 0..band {
+                for x in (0..12).chain(w as usize - 12..w as usize) {
+                    let i = 3 * (y * w as usize + x);
+                    assert_eq!(&px[i..i + 3], &[255, 255, 255], "ink at ({x}, {y})");
+                }
+            }
+        }
+        assert_eq!(title_centre(100, 400, 432), 216.0);
+        assert_eq!(title_centre(300, 100, 1000), 300.0);
     }
 
     #[test]
