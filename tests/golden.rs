@@ -41,6 +41,19 @@ const SOLVE_METRICS: &[&str] = &[
 const SOLVE_RELATIVE: f64 = 1e-6;
 
 fn check_golden(study_file: &str, golden_name: Option<&str>) {
+    check_golden_with(study_file, golden_name, None, SOLVE_METRICS, SOLVE_RELATIVE);
+}
+
+/// [`check_golden`] for the cases matching `only`, with its own list of
+/// solve metrics (`"*"`: every metric not in the exact list) and their
+/// relative tolerance (used when blessing).
+fn check_golden_with(
+    study_file: &str,
+    golden_name: Option<&str>,
+    only: Option<&str>,
+    solve_metric_names: &[&str],
+    solve_relative: f64,
+) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let source = std::fs::read_to_string(root.join(study_file)).unwrap();
     let study = arthro::study::check_source(&source).unwrap();
@@ -50,7 +63,7 @@ fn check_golden(study_file: &str, golden_name: Option<&str>) {
         &StandardPipeline,
         &RunOptions {
             jobs: 2,
-            only: None,
+            only: only.map(str::to_string),
             quiet: true,
             cache_dir: cache.path().to_path_buf(),
         },
@@ -67,7 +80,8 @@ fn check_golden(study_file: &str, golden_name: Option<&str>) {
         let doc = json!({
             "study": study_file,
             "note": "Blessed with ARTHRO_BLESS=1 cargo test --release --test golden. Values in SI (m, m2, Pa, N).",
-            "tolerances": {"relative": DEFAULT_RELATIVE, "absolute": DEFAULT_ABSOLUTE, "solve_relative": SOLVE_RELATIVE, "solve_metrics": SOLVE_METRICS, "exact": ["elements", "nodes", "cartilage_elements", "newton_iterations"]},
+            "only": only,
+            "tolerances": {"relative": DEFAULT_RELATIVE, "absolute": DEFAULT_ABSOLUTE, "solve_relative": solve_relative, "solve_metrics": solve_metric_names, "exact": ["elements", "nodes", "cartilage_elements", "newton_iterations"]},
             "cases": cases,
         });
         std::fs::write(
@@ -118,7 +132,7 @@ fn check_golden(study_file: &str, golden_name: Option<&str>) {
             };
             let ok = if exact.contains(&metric.as_str()) {
                 g == w
-            } else if solve_metrics.contains(&metric.as_str()) {
+            } else if solve_metrics.contains(&metric.as_str()) || solve_metrics.contains(&"*") {
                 (g - w).abs() <= solve_rel * w.abs() + abs
             } else {
                 (g - w).abs() <= rel * w.abs() + abs
@@ -148,6 +162,26 @@ fn anderson2010_hip_golden() {
     check_golden(
         "studies/anderson2010_hip_coarse.study",
         Some("anderson2010_hip"),
+    );
+}
+
+/// The knee comparison at 0° flexion (intact, defect, flush graft and
+/// pin, low graft: 5 of the study's 15 cases, the whole study takes too
+/// long for CI), FE contact and film solved. Every metric is a solve
+/// metric: relative tolerance 1e-4 — Newton stops at a relative residual
+/// of 1e-6, so digits beyond that depend on the iteration path (platform
+/// maths libraries); any model change moves them by far more. Film areas
+/// count sensels, so a sensel whose reading sits at the 0.1 MPa threshold
+/// could flip on another platform (one sensel = 1.61 mm², ~0.4 % of the
+/// film area) — that would show here as a mismatch to inspect.
+#[test]
+fn day2024_knee_golden() {
+    check_golden_with(
+        "studies/day2024_knee.study",
+        None,
+        Some("*/flex0"),
+        &["*"],
+        1e-4,
     );
 }
 

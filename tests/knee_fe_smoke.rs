@@ -13,19 +13,17 @@
 //! and the medial + lateral split adds up to it; the contact area, peak
 //! pressure and the sensor view are positive and finite.
 //!
-//! Status: ignored — with the improved contact solver the intact 0° case
-//! gets to λ ≈ 0.54 (≈ 270 N of 500 N; deformable bone, ≈ 4 s per Newton
-//! iteration on the loaded 2-core machine, > 250 iterations in 15 min) and
-//! λ ≈ 0.32 with rigid bone (≈ 0.5 s per iteration), then Newton converges
-//! only linearly with line-search steps η ≈ 0.1 and occasional 1–2 mm jumps
-//! of the femur, and the steps are cut back (the old solver stalled at
-//! λ ≈ 0.04). Run with
-//! `cargo test --release --test knee_fe_smoke -- --ignored --nocapture`.
+//! Rigid-bone intact case (runs in CI, ~20–30 s): the density-mapped bone
+//! cases are in the golden test (`tests/golden.rs`). Measured on this
+//! machine (`KNEE_GAP=0.002 KNEE_STEP=0.0625`, see the harness): rigid
+//! bone 51 Newton iterations; BV/TV bone 65 iterations, FE area 468 mm²,
+//! film 531 mm².
 //!
 //! The harness `knee_case_from_env` (ignored) runs other cases:
 //! `KNEE_FLEXION=10|30`, `KNEE_HOLES=defect|graft|pin` (the paper holes
 //! loaded at that flexion: defect 4, graft 5, pin 6, medial),
-//! `KNEE_BONE=rigid`, solver overrides `KNEE_TOL`, `KNEE_STEP`, `KNEE_MAXIT`:
+//! `KNEE_BONE=rigid`, solver overrides `KNEE_TOL`, `KNEE_STEP`, `KNEE_MAXIT`,
+//! `KNEE_KRYLOV` (GMRES iterations), `KNEE_GAP` (gap tolerance, mm):
 //! `KNEE_FLEXION=30 cargo test --release --test knee_fe_smoke -- --ignored --nocapture`.
 
 use arthro::geometry::knee::paper_holes;
@@ -97,10 +95,24 @@ fn run(recipe: &KneeRecipe) -> arthro::measure::Metrics {
     m
 }
 
+/// The intact knee at 0° under 500 N with rigid bones (the fast variant;
+/// the density-mapped bone runs in the golden test): converges, the
+/// contact force balances the load, the compartment split adds up, and
+/// both the FE and the film see contact in both compartments.
 #[test]
-#[ignore = "does not converge yet: Newton stalls near λ ≈ 0.3–0.55 of 500 N (line-search cut-backs)"]
-fn intact_knee_at_0deg_under_500n() {
-    run(&KneeRecipe::default());
+fn rigid_bone_intact_knee_balances_500n() {
+    let m = run(&KneeRecipe {
+        bone: KneeBone::Rigid,
+        ..KneeRecipe::default()
+    });
+    for k in [
+        "contact_area_medial",
+        "contact_area_lateral",
+        "sensor_contact_area_medial",
+        "sensor_contact_area_lateral",
+    ] {
+        assert!(m[k] > 50e-6, "{k} = {} m²", m[k]);
+    }
 }
 
 #[test]
@@ -134,6 +146,12 @@ fn knee_case_from_env() {
     if let Ok(v) = std::env::var("KNEE_MAXIT") {
         r.settings.max_iterations = v.parse().unwrap();
     }
+    if let Ok(v) = std::env::var("KNEE_GAP") {
+        r.contact.gap_tolerance = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("KNEE_KRYLOV") {
+        r.settings.krylov_iterations = v.parse().unwrap();
+    }
     if std::env::var("KNEE_BONE").as_deref() == Ok("rigid") {
         r.bone = KneeBone::Rigid;
     }
@@ -152,7 +170,7 @@ fn day2024_study_cases_plan_knee_recipes() {
     .unwrap();
     let study = arthro::study::check_source(&src).unwrap();
     let cases = arthro::study::expand(&study);
-    assert_eq!(cases.len(), 12);
+    assert_eq!(cases.len(), 15);
     for case in &cases {
         let r = arthro::runner::knee::knee_recipe(case)
             .unwrap_or_else(|e| panic!("{}: {e}", case.name));
@@ -168,6 +186,23 @@ fn day2024_study_cases_plan_knee_recipes() {
             h.validate(&g)
                 .unwrap_or_else(|e| panic!("{}: {e}", case.name));
             assert!((h.site.flexion_deg - r.flexion_deg).abs() < 1e-9);
+            // the paper's hole 5: drilled 11.1 mm, 10 mm graft seated on the
+            // bottom, i.e. 1.1 mm below flush; flush fills otherwise
+            let recess = match h.fill {
+                arthro::geometry::knee::Fill::Graft { recess, .. }
+                | arthro::geometry::knee::Fill::Pin { recess, .. } => recess,
+                arthro::geometry::knee::Fill::Empty => 0.0,
+            };
+            let want = if case.variant.name == "graft_low" {
+                1.1
+            } else {
+                0.0
+            };
+            assert!(
+                (recess - want).abs() < 1e-9,
+                "{}: recess {recess}",
+                case.name
+            );
         }
         let plan = StandardPipeline.plan(case);
         assert_eq!(plan.len(), 1, "{}", case.name);

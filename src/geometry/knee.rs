@@ -47,8 +47,13 @@
 //!
 //! # Positioning rule
 //! [`place_femur`]: rotate the femur by `+φ` about the flexion axis (right
-//! hand about `+x`, which brings the posterior condyles down), then
-//! translate it along `z` only so that the smallest *vertical* distance
+//! hand about `+x`, which brings the posterior condyles down), translate
+//! it antero-posteriorly so that the lowest point of the medial condyle's
+//! centre line lies above the centre (the bottom) of the concave medial
+//! dish — where a frictionless condyle comes to rest under an axial load,
+//! and where an experimenter aligns the joint in the jig (without this the
+//! distal condyle sits over the anterior rim at 0°) — then translate it
+//! along `z` so that the smallest *vertical* distance
 //! `z_femur(x, y) − T(x, y)` between the **intact** femoral articular
 //! surface and the tibial articular surface, over the points above a tibial
 //! compartment, equals `placement_gap` (default 0.05 mm). Holes do not
@@ -863,8 +868,10 @@ pub fn rotation_x(phi: f64) -> [[f64; 3]; 3] {
 }
 
 /// Place the femur at `flexion_deg` by the positioning rule of the module
-/// docs (rotate about the flexion axis, then translate along the load axis
-/// to a minimal vertical gap `placement_gap` over the tibial compartments).
+/// docs (rotate about the flexion axis, align the medial condyle's lowest
+/// point antero-posteriorly with the bottom of the medial dish, then
+/// translate along the load axis to a minimal vertical gap
+/// `placement_gap` over the tibial compartments).
 /// The minimum is found on a 0.25 mm × 0.25° grid of the intact femoral
 /// articular surface, refined by a pattern search to 1e-9 mm.
 pub fn place_femur(g: &KneeGeometry, flexion_deg: f64) -> Result<FemurPlacement, KneeError> {
@@ -872,7 +879,7 @@ pub fn place_femur(g: &KneeGeometry, flexion_deg: f64) -> Result<FemurPlacement,
         return Err(bad("flexion_deg", flexion_deg, "must be in [−30, 110]"));
     }
     let rot = rotation_x(flexion_deg.to_radians());
-    let unplaced = FemurPlacement {
+    let mut unplaced = FemurPlacement {
         flexion_deg,
         rotation: rot,
         translation: [0.0; 3],
@@ -884,6 +891,37 @@ pub fn place_femur(g: &KneeGeometry, flexion_deg: f64) -> Result<FemurPlacement,
         p.profile_min_deg.to_radians(),
         p.profile_max_deg.to_radians(),
     );
+    // antero-posterior alignment: the lowest point of the medial condyle's
+    // centre line above the bottom of the medial dish
+    let low_y = |t: f64| {
+        let x = unplaced.apply(g.femoral_articular_point(Condyle::Medial, 0.0, t));
+        (x[2], x[1])
+    };
+    let nt = ((t1 - t0).to_degrees() / 0.25).ceil() as usize;
+    let mut lowest = (f64::INFINITY, 0.0, t0);
+    for j in 0..=nt {
+        let t = t0 + (t1 - t0) * j as f64 / nt as f64;
+        let (z, y) = low_y(t);
+        if z < lowest.0 {
+            lowest = (z, y, t);
+        }
+    }
+    let mut step = 0.25f64.to_radians();
+    while step > 1e-10 {
+        let mut moved = false;
+        for dt in [step, -step] {
+            let t = (lowest.2 + dt).clamp(t0, t1);
+            let (z, y) = low_y(t);
+            if z < lowest.0 {
+                lowest = (z, y, t);
+                moved = true;
+            }
+        }
+        if !moved {
+            step *= 0.5;
+        }
+    }
+    unplaced.translation[1] = p.medial_plateau.centre_y - lowest.1;
     // vertical gap at zero translation
     let gap = |c: Condyle, u: f64, t: f64| -> Option<f64> {
         let x = unplaced.apply(g.femoral_articular_point(c, u, t));
@@ -929,7 +967,7 @@ pub fn place_femur(g: &KneeGeometry, flexion_deg: f64) -> Result<FemurPlacement,
     }
     let tz = p.placement_gap - d;
     Ok(FemurPlacement {
-        translation: [0.0, 0.0, tz],
+        translation: [0.0, unplaced.translation[1], tz],
         min_gap: p.placement_gap,
         contact: (c, u, t),
         ..unplaced

@@ -303,6 +303,24 @@ pub const METRICS: &[MetricSpec] = &[
         "knee: mean simulated sensel reading over active sensels",
     ),
     m(
+        "sensor_ccc_vs_intact",
+        D::NONE,
+        Stage::Solve,
+        "knee: Lin's concordance of the film map with the intact case's (same load)",
+    ),
+    m(
+        "hole_force_change",
+        D::NONE,
+        Stage::Solve,
+        "knee: relative change of the film force within one hole diameter of the hole, vs intact",
+    ),
+    m(
+        "defect_spot_sensels",
+        D::NONE,
+        Stage::Solve,
+        "knee: equivalent diameter (sensels) of the spot near the hole reading < ½ of intact",
+    ),
+    m(
         "sensor_force",
         D::FORCE,
         Stage::Solve,
@@ -336,6 +354,9 @@ const KNEE_ONLY: &[&str] = &[
     "sensor_force",
     "sensor_force_medial",
     "sensor_force_lateral",
+    "sensor_ccc_vs_intact",
+    "hole_force_change",
+    "defect_spot_sensels",
 ];
 
 /// The spec of a metric by name.

@@ -361,6 +361,7 @@ mod tests {
                 tibial_pressure_field: f,
                 sensor_spec: spec,
                 sensor_map: map,
+                hole_centres: Vec::new(),
             }),
             metrics,
         }

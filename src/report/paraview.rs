@@ -228,6 +228,7 @@ mod tests {
                 tibial_pressure_field: field,
                 sensor_spec: spec,
                 sensor_map: map,
+                hole_centres: Vec::new(),
             }),
             metrics: Default::default(),
         }

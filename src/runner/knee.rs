@@ -23,21 +23,29 @@
 //! carries is reported as `fixture_reaction_n` in the summary.
 //!
 //! # Contact
-//! Node-to-segment, one pass: slave = femoral contact faces (cartilage,
-//! grafts, pins), master = tibial cartilage faces, with smoothed master
-//! normals and augmented Lagrangian (gap tolerance `gap_tolerance`), the
-//! rest overlap of the faceted surfaces removed strain-free
-//! ([`NodeToSegment::adjust_initial_overclosure`]) after the geometric
-//! gap closure along the load axis, and force control by a relaxing
+//! Node-to-segment, two half-weighted passes ([`Passes::TwoHalf`]): femoral
+//! contact nodes (cartilage, grafts, pins) against the tibial cartilage
+//! faces and tibial nodes against the femoral faces, because both sides
+//! are deformable layers of similar mesh density. One pass lets the
+//! tibial rim and the lateral compartment's convex surface poke into the
+//! femoral layer; the released femoral nodes around them then chatter and
+//! Newton stalls (measured: λ ≈ 0.31 of 500 N with one pass). Smoothed
+//! master normals and augmented Lagrangian (gap tolerance
+//! `gap_tolerance`); the rest overlap of the faceted surfaces is removed
+//! strain-free ([`NodeToSegment::adjust_initial_overclosure`]) after the
+//! geometric gap closure along the load axis; force control by a relaxing
 //! grounding spring on the femoral body; Newton–Krylov (GMRES on the exact
 //! Jacobian, the symmetric tangent as preconditioner) keeps Newton
 //! quadratic.
 //!
 //! # Measures
 //! * `contact_force`: the load-axis (−z) component of the total contact
-//!   force on the femur — it balances `applied_force`; the medial/lateral
-//!   forces are the −z components of the tibial face forces per
-//!   compartment and add up to it.
+//!   force on the femur (both passes) — it balances `applied_force`; the
+//!   medial/lateral forces are the −z components of the tibial face forces
+//!   per compartment and add up to it. The force of the femur on a tibial
+//!   face is the pass-1 force on that face plus the pass-2 forces on its
+//!   corner nodes, each node's force split over its tibial faces by
+//!   current area.
 //! * `contact_area` (medial/lateral): current area of the tibial faces
 //!   whose pressure |F_face| / a_face exceeds `threshold`; `mean_pressure`
 //!   = force on those faces / their area; `peak_pressure`: largest face
@@ -56,7 +64,9 @@
 //!   between the compartments.
 
 use super::{Product, StageError};
-use crate::contact::{Augmentation, ContactParameters, GroundingSpring, NodeToSegment, Side};
+use crate::contact::{
+    Augmentation, ContactParameters, GroundingSpring, NodeToSegment, Passes, Side,
+};
 use crate::fe::{
     Contribution, ElementBlock, Formulation, IterationReport, Material, Model, RigidBody,
     RotationBc, SolverSettings,
@@ -129,16 +139,16 @@ pub struct KneeRecipe {
     pub sensor: Option<SensorSpec>,
 }
 
-/// Newton settings of the knee: Newton–Krylov with 10 GMRES iterations,
-/// four initial load steps, up to 40 iterations per step (the first steps,
-/// from point contact to a patch, and the step where the second
-/// compartment comes into contact need 20–30), relative tolerances 1e-6 on
-/// residual and displacement and 1e-12 on energy (the force balance is then
-/// ~1e-6 of the load).
+/// Newton settings of the knee: Newton–Krylov with 10 GMRES iterations
+/// (without them Newton converges linearly: 249 iterations instead of 51
+/// for the rigid-bone intact case), a first load step of 1/16 (from point
+/// contact; 1/4 fails and is cut back twice), up to 40 iterations per step,
+/// relative tolerances 1e-6 on residual and displacement and 1e-12 on
+/// energy (the force balance is then ~1e-6 of the load).
 pub fn knee_solver_settings() -> SolverSettings {
     SolverSettings {
         krylov_iterations: 10,
-        initial_step: 0.25,
+        initial_step: 0.0625,
         max_iterations: 40,
         residual_tol: 1e-6,
         displacement_tol: 1e-6,
@@ -150,7 +160,9 @@ pub fn knee_solver_settings() -> SolverSettings {
 impl Default for KneeRecipe {
     /// The intact default knee at 0° under 500 N, Day et al. (2024)
     /// materials, coarse mesh (the density verified so far), gap
-    /// tolerance 1e-3 mm, threshold 0.1 MPa, the default sensor.
+    /// tolerance 2e-3 mm (on the intact 0° case 1e-3 gives the same FE and
+    /// film areas and peak to the printed 0.1 mm² and 0.01 MPa, with 19
+    /// augmentations instead of 7), threshold 0.1 MPa, the default sensor.
     fn default() -> Self {
         Self {
             knee: KneeParams::default(),
@@ -164,7 +176,7 @@ impl Default for KneeRecipe {
             bone: KneeBone::BvtvScaled { k: 100.5, nu: 0.3 },
             mesh: KneeMeshParams::coarse(),
             contact: KneeContact {
-                gap_tolerance: 1e-3,
+                gap_tolerance: 2e-3,
                 threshold: 0.1,
             },
             settings: knee_solver_settings(),
@@ -383,6 +395,7 @@ pub fn compute_knee(
             max_updates: 50,
         }),
         smooth_normals: true,
+        passes: Passes::TwoHalf,
         ..ContactParameters::default()
     };
     let mut pair = NodeToSegment::new(&model, &slave, &master, &params).map_err(err)?;
@@ -414,30 +427,94 @@ pub fn compute_knee(
         .get("tibia_contact")
         .ok_or_else(|| err("knee mesh has no face set `tibia_contact`"))?;
 
+    // Force of the femur on each tibial contact face: pass 1 (femoral
+    // nodes on tibial faces) gives it per face; pass 2 (tibial nodes on
+    // femoral faces, if two passes) per tibial node, split over the node's
+    // tibial faces in proportion to their current quarter areas.
+    let current =
+        |n: usize| -> [f64; 3] { [0, 1, 2].map(|k| hex.nodes[n][k] + sol.displacements[n][k]) };
+    let corners_of =
+        |e: usize, f: u8| crate::mesh::HEX_FACES[f as usize].map(|i| hex.elements[e][i]);
+    let face_area = |c: [usize; 4]| quad_area(c.map(current));
+    let areas: Vec<f64> = tib
+        .iter()
+        .map(|&(e, f)| face_area(corners_of(e, f)))
+        .collect();
+    let mut face_vec = vec![[0.0f64; 3]; tib.len()];
+    for mf in &first.master {
+        let v = face_vec
+            .get_mut(mf.face)
+            .ok_or_else(|| err("contact face out of range"))?;
+        for (vk, fk) in v.iter_mut().zip(mf.force) {
+            *vk += fk;
+        }
+    }
+    if let Some(second) = res.get(1) {
+        let mut node_faces: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+        for (fi, &(e, f)) in tib.iter().enumerate() {
+            for n in corners_of(e, f) {
+                node_faces.entry(n).or_default().push(fi);
+            }
+        }
+        for sn in &second.slave {
+            if sn.force == [0.0; 3] {
+                continue;
+            }
+            let faces = node_faces
+                .get(&sn.node)
+                .ok_or_else(|| err("tibial contact node without a tibial face"))?;
+            let share: f64 = faces.iter().map(|&fi| areas[fi]).sum();
+            for &fi in faces {
+                let w = if share > 0.0 {
+                    areas[fi] / share
+                } else {
+                    1.0 / faces.len() as f64
+                };
+                for (vk, fk) in face_vec[fi].iter_mut().zip(sn.force) {
+                    *vk += w * fk;
+                }
+            }
+        }
+    }
+
     // FE measures on the tibial faces
     let t = recipe.contact.threshold;
     let (mut area, mut load, mut peak) = ([0.0f64; 2], [0.0f64; 2], 0.0f64);
     let mut fz = [0.0f64; 2];
     let mut face_force = vec![0.0f64; tib.len()];
-    for mf in &first.master {
-        let &(e, _) = tib
-            .get(mf.face)
-            .ok_or_else(|| err("contact face out of range"))?;
+    for (fi, &(e, _)) in tib.iter().enumerate() {
+        let v = face_vec[fi];
+        if v == [0.0; 3] {
+            continue;
+        }
         let k = match km.element_condyle[e] {
             Condyle::Medial => 0,
             Condyle::Lateral => 1,
         };
         // the face force is what the femur exerts on the tibia (downwards)
-        fz[k] -= mf.force[2];
-        face_force[mf.face] =
-            (mf.force[0].powi(2) + mf.force[1].powi(2) + mf.force[2].powi(2)).sqrt();
-        peak = peak.max(mf.pressure);
-        if mf.pressure > t {
-            area[k] += mf.area;
-            load[k] += mf.pressure * mf.area;
+        fz[k] -= v[2];
+        face_force[fi] = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        let pressure = if areas[fi] > 0.0 {
+            face_force[fi] / areas[fi]
+        } else {
+            0.0
+        };
+        peak = peak.max(pressure);
+        if pressure > t {
+            area[k] += areas[fi];
+            load[k] += face_force[fi];
         }
     }
-    let total = first.total_force;
+    // total contact force on the femur (pass 1 acts on femoral nodes,
+    // pass 2 on tibial nodes: the femur feels its reaction)
+    let mut total = first.total_force;
+    if let Some(second) = res.get(1) {
+        for (tk, sk) in total.iter_mut().zip(second.total_force) {
+            *tk -= sk;
+        }
+    }
+    let max_penetration = res.iter().map(|r| r.max_penetration).fold(0.0, f64::max);
+    let max_nodal_pressure = res.iter().map(|r| r.max_pressure).fold(0.0, f64::max);
     let contact_force = total[2];
     let a = area[0] + area[1];
     let mut m = Metrics::new();
@@ -471,15 +548,7 @@ pub fn compute_knee(
     for (fi, &(e, f)) in tib.iter().enumerate() {
         let conn = hex.elements[e];
         let corners = crate::mesh::HEX_FACES[f as usize].map(|i| conn[i]);
-        let x = corners.map(|n| hex.nodes[n]);
-        let d1 = [0, 1, 2].map(|k| x[2][k] - x[0][k]);
-        let d2 = [0, 1, 2].map(|k| x[3][k] - x[1][k]);
-        let c = [
-            d1[1] * d2[2] - d1[2] * d2[1],
-            d1[2] * d2[0] - d1[0] * d2[2],
-            d1[0] * d2[1] - d1[1] * d2[0],
-        ];
-        let face_area = 0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+        let face_area = quad_area(corners.map(|n| hex.nodes[n]));
         let mut q = [0usize; 4];
         for (j, &n) in corners.iter().enumerate() {
             let v = *vertex.entry(n).or_insert_with(|| {
@@ -540,8 +609,9 @@ pub fn compute_knee(
         "newton_iterations": sol.history.iterations.len(),
         "load_steps": sol.history.steps.len(),
         "augmentations_at_end": pair.final_updates(),
-        "max_penetration_mm": first.max_penetration,
-        "max_nodal_pressure_mpa": first.max_pressure,
+        "max_penetration_mm": max_penetration,
+        "max_nodal_pressure_mpa": max_nodal_pressure,
+        "contact_passes": res.len(),
         "grounding_spring_residual_n": spring.residual_force(),
         "fixture_reaction_n": [-total[0], -total[1]],
         "femur_translation_mm": sol.rigid_bodies.first().map(|b| b.translation),
@@ -550,10 +620,16 @@ pub fn compute_knee(
         "sensor_rows": map.rows,
         "sensor_cols": map.cols,
     });
+    let hole_centres: Vec<[f64; 2]> = km
+        .holes
+        .iter()
+        .map(|h| [h.centre[0] * 1e-3, h.centre[1] * 1e-3])
+        .collect();
     let payload = serde_json::to_vec(&json!({
         "tibial_pressure_field": field,
         "sensor_spec": spec,
         "sensor_map": map,
+        "hole_centres": hole_centres,
     }))
     .map_err(err)?;
     Ok(Product {
@@ -573,6 +649,10 @@ pub struct KneePayload {
     pub sensor_spec: SensorSpec,
     /// Its reading.
     pub sensor_map: sensor::SensorMap,
+    /// Plateau-plane position (m) of each hole's drilling point, projected
+    /// along the load axis (the hole axis at the case's flexion).
+    #[serde(default)]
+    pub hole_centres: Vec<[f64; 2]>,
 }
 
 impl KneePayload {
@@ -580,6 +660,19 @@ impl KneePayload {
     pub fn decode(payload: &[u8]) -> Result<Self, StageError> {
         serde_json::from_slice(payload).map_err(|e| err(format!("knee payload: {e}")))
     }
+}
+
+/// Area of a (possibly warped) quad: half the norm of the cross product of
+/// its diagonals.
+fn quad_area(x: [[f64; 3]; 4]) -> f64 {
+    let d1 = [0, 1, 2].map(|k| x[2][k] - x[0][k]);
+    let d2 = [0, 1, 2].map(|k| x[3][k] - x[1][k]);
+    let c = [
+        d1[1] * d2[2] - d1[2] * d2[1],
+        d1[2] * d2[0] - d1[0] * d2[2],
+        d1[0] * d2[1] - d1[1] * d2[0],
+    ];
+    0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()
 }
 
 // ---------------------------------------------------------------- study cases
@@ -590,7 +683,9 @@ const MM: f64 = 1e3;
 /// `defect` / `graft` / `pin` variant, `axial` load), or why it cannot be
 /// solved. Study values are SI; the recipe is in mm, MPa, deg. A hole's
 /// site flexion defaults to the load's flexion (drilled where it is
-/// loaded along its axis). Solver: the study's `tolerance` on residual and
+/// loaded along its axis); a graft or pin without `recess` sits on the
+/// hole bottom (recess = depth − length, so "drilled 11.1 mm, 10 mm
+/// graft" is 1.1 mm below flush). Solver: the study's `tolerance` on residual and
 /// displacement (its square on energy), `max_iterations`, `load_steps`,
 /// Newton–Krylov with 10 GMRES iterations.
 pub fn knee_recipe(case: &crate::study::Case) -> Result<KneeRecipe, String> {
@@ -644,12 +739,19 @@ pub fn knee_recipe(case: &crate::study::Case) -> Result<KneeRecipe, String> {
             .map_or(flexion_deg, f64::to_degrees),
         offset: mm("offset", 0.0),
     };
+    // a fill sits on the hole bottom unless a recess is given
+    let seated_recess = || {
+        v.number("recess").map_or_else(
+            || (mm("depth", 10e-3) - mm("length", 10e-3)).max(0.0),
+            |r| r * MM,
+        )
+    };
     let fill = match v.kind.as_str() {
         "intact" => None,
         "defect" => Some(Fill::Empty),
         "graft" => Some(Fill::Graft {
             length: mm("length", 10e-3),
-            recess: mm("recess", 0.0),
+            recess: seated_recess(),
             bvtv: v.number("bvtv").unwrap_or(0.646),
         }),
         "pin" => Some(Fill::Pin {
@@ -659,7 +761,7 @@ pub fn knee_recipe(case: &crate::study::Case) -> Result<KneeRecipe, String> {
                 PinMaterial::Steel
             },
             length: mm("length", 10e-3),
-            recess: mm("recess", 0.0),
+            recess: seated_recess(),
         }),
         other => return Err(format!("variant kind `{other}` does not apply to a knee")),
     };
@@ -700,4 +802,205 @@ pub fn knee_recipe(case: &crate::study::Case) -> Result<KneeRecipe, String> {
     };
     check(&recipe).map_err(|e| e.message)?;
     Ok(recipe)
+}
+
+// ------------------------------------------------------ cross-case comparison
+
+/// Radius of the disc around a hole in which [`compare_knee_cases`]
+/// compares a case's film with the intact one's, in hole diameters.
+pub const HOLE_DISC_DIAMETERS: f64 = 1.0;
+
+/// A sensel counts as part of a defect's low-pressure spot when it reads
+/// below this fraction of the intact reading there.
+pub const SPOT_FRACTION: f64 = 0.5;
+
+/// Cross-case metrics of knee cases, from their cached solve payloads:
+/// each case with a hole or fill is compared with the `intact` case of the
+/// same specimen, load and sweep point (the paper's comparisons):
+/// * `sensor_ccc_vs_intact` — Lin's concordance correlation coefficient
+///   of the two film maps, all sensels (Day et al.: a repair "restores"
+///   the map when CCC ≥ 0.95);
+/// * `hole_force_change` — relative change of the film force inside a
+///   disc of one hole diameter radius around the (first) hole's
+///   projection, (F − F_intact) / F_intact;
+/// * `defect_spot_sensels` — equivalent diameter, in sensels, of the spot
+///   inside that disc where the film reads below half the intact reading
+///   (√(4N/π) for N such sensels; a 6.35 mm hole on a 1.27 mm film is
+///   ≈ 5 across).
+///
+/// Cases without a hole, without an intact partner, or whose solve has no
+/// cached result get no entries.
+pub fn compare_knee_cases(
+    cases: &[super::CaseResult],
+    cache: &super::cache::Cache,
+) -> Vec<crate::measure::Metrics> {
+    use crate::measure::Stage;
+    let payload = |c: &super::CaseResult| -> Option<KneePayload> {
+        let st = c
+            .stages
+            .iter()
+            .find(|s| s.stage == Stage::Solve && s.status.ok())?;
+        st.params.get("knee")?;
+        match cache.get(Stage::Solve.name(), st.key.as_ref()?) {
+            super::cache::Lookup::Hit(e) => KneePayload::decode(&e.payload).ok(),
+            _ => None,
+        }
+    };
+    let group = |c: &super::CaseResult| {
+        (
+            c.case.specimen.name.clone(),
+            c.case.load.name.clone(),
+            c.case.sweep_label(),
+        )
+    };
+    let mut intact: BTreeMap<(String, String, String), KneePayload> = BTreeMap::new();
+    for c in cases {
+        if c.case.variant.kind == "intact"
+            && let Some(p) = payload(c)
+        {
+            intact.entry(group(c)).or_insert(p);
+        }
+    }
+    cases
+        .iter()
+        .map(|c| {
+            let mut m = crate::measure::Metrics::new();
+            if c.case.variant.kind == "intact" {
+                return m;
+            }
+            let (Some(reference), Some(p)) = (intact.get(&group(c)), payload(c)) else {
+                return m;
+            };
+            let diameter = c.case.variant.number("diameter").unwrap_or(6.35e-3);
+            if let Some(d) = compare_maps(&p, reference, diameter) {
+                m.extend(d);
+            }
+            m
+        })
+        .collect()
+}
+
+/// The metrics of [`compare_knee_cases`] for one case's payload `p`
+/// against the intact `reference`, hole diameter in m; `None` when the
+/// two films differ in layout.
+fn compare_maps(
+    p: &KneePayload,
+    reference: &KneePayload,
+    diameter: f64,
+) -> Option<crate::measure::Metrics> {
+    let (a, b) = (&p.sensor_map, &reference.sensor_map);
+    if a.rows != b.rows || a.cols != b.cols || a.pitch != b.pitch || a.origin != b.origin {
+        return None;
+    }
+    let mut m = crate::measure::Metrics::new();
+    m.insert(
+        "sensor_ccc_vs_intact".into(),
+        sensor::ccc(&a.values, &b.values),
+    );
+    let Some(&centre) = p.hole_centres.first() else {
+        return Some(m);
+    };
+    let radius = HOLE_DISC_DIAMETERS * diameter;
+    let (mut f, mut f0, mut spot) = (0.0f64, 0.0f64, 0usize);
+    for r in 0..a.rows {
+        for col in 0..a.cols {
+            let x = a.sensel_centre(r, col);
+            if (x[0] - centre[0]).hypot(x[1] - centre[1]) > radius {
+                continue;
+            }
+            let (v, v0) = (a.values[r * a.cols + col], b.values[r * b.cols + col]);
+            f += v;
+            f0 += v0;
+            if v0 > 0.0 && v < SPOT_FRACTION * v0 {
+                spot += 1;
+            }
+        }
+    }
+    // equal pitch: the force ratio is the ratio of the reading sums
+    if f0 > 0.0 {
+        m.insert("hole_force_change".into(), (f - f0) / f0);
+    }
+    m.insert(
+        "defect_spot_sensels".into(),
+        (4.0 * spot as f64 / std::f64::consts::PI).sqrt(),
+    );
+    Some(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn payload(values: impl Fn([f64; 2]) -> f64, holes: Vec<[f64; 2]>) -> KneePayload {
+        let spec = SensorSpec::centred(24, 24, TEKSCAN_4000_PITCH, [0.0, 0.0], 0.0);
+        let mut map = sensor::sense(
+            &spec,
+            &PressureField::from_quads(
+                vec![[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]],
+                vec![0.0; 4],
+                &[[0, 1, 2, 3]],
+            )
+            .unwrap(),
+        )
+        .unwrap();
+        for r in 0..map.rows {
+            for c in 0..map.cols {
+                map.values[r * map.cols + c] = values(map.sensel_centre(r, c));
+            }
+        }
+        KneePayload {
+            tibial_pressure_field: PressureField::from_quads(
+                vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+                vec![0.0; 4],
+                &[[0, 1, 2, 3]],
+            )
+            .unwrap(),
+            sensor_spec: spec,
+            sensor_map: map,
+            hole_centres: holes,
+        }
+    }
+
+    /// An empty 6.35 mm hole in a uniform 1 MPa film is a spot of
+    /// ≈ π (6.35/2)² / 1.27² ≈ 19.6 sensels: ≈ 5 across; the film force
+    /// within one diameter of the hole (≈ 78.5 sensels) drops by ≈ 25 %.
+    #[test]
+    fn a_hole_in_a_uniform_film_is_about_five_sensels_across() {
+        let intact = payload(|_| 1e6, Vec::new());
+        let r = 6.35e-3 / 2.0;
+        let defect = payload(
+            |x| if x[0].hypot(x[1]) < r { 0.0 } else { 1e6 },
+            vec![[0.0, 0.0]],
+        );
+        let m = compare_maps(&defect, &intact, 6.35e-3).unwrap();
+        // independent lattice count of the sensel centres in the spot and
+        // in the comparison disc
+        let map = &intact.sensor_map;
+        let (mut spot, mut disc) = (0usize, 0usize);
+        for row in 0..map.rows {
+            for col in 0..map.cols {
+                let x = map.sensel_centre(row, col);
+                spot += usize::from(x[0].hypot(x[1]) < r);
+                disc += usize::from(x[0].hypot(x[1]) <= 2.0 * r);
+            }
+        }
+        let d = m["defect_spot_sensels"];
+        assert_eq!(d, (4.0 * spot as f64 / std::f64::consts::PI).sqrt());
+        assert!((4.5..5.5).contains(&d), "{d}");
+        let change = m["hole_force_change"];
+        assert!(
+            (change + spot as f64 / disc as f64).abs() < 1e-12,
+            "{change}"
+        );
+        assert!(m["sensor_ccc_vs_intact"] < 0.95);
+        // identical maps: CCC 1 (uniform maps have zero variance: CCC is
+        // defined as 1 for equal maps), no spot, no change
+        let same = compare_maps(&intact, &intact, 6.35e-3).unwrap();
+        assert!(!same.contains_key("defect_spot_sensels"));
+        assert_eq!(same["sensor_ccc_vs_intact"], 1.0);
+        // a film of another layout is not compared
+        let mut other = intact.clone();
+        other.sensor_map.origin[0] += 1e-3;
+        assert!(compare_maps(&defect, &other, 6.35e-3).is_none());
+    }
 }

@@ -131,6 +131,14 @@ pub trait Pipeline: Sync {
         upstream: Option<&[u8]>,
         progress: &Progress<'_>,
     ) -> Result<Product, StageError>;
+
+    /// Cross-case metrics of the finished cases (one map per case, same
+    /// order), read from their cached results; computed on every run (they
+    /// are cheap next to a solve) and never cached themselves. The default
+    /// has none.
+    fn compare(&self, cases: &[CaseResult], _cache: &cache::Cache) -> Vec<Metrics> {
+        vec![Metrics::new(); cases.len()]
+    }
 }
 
 /// A sink for progress lines of a running stage.
@@ -189,6 +197,10 @@ pub struct CaseResult {
     pub case: Case,
     /// Its stages, upstream first.
     pub stages: Vec<StageRecord>,
+    /// Cross-case metrics computed after every stage ran, from the cached
+    /// results of several cases (e.g. a repair's film map against the
+    /// intact joint's, [`Pipeline::compare`]); empty when none apply.
+    pub derived: Metrics,
 }
 
 impl CaseResult {
@@ -198,6 +210,7 @@ impl CaseResult {
         for s in &self.stages {
             m.extend(s.metrics.iter().map(|(k, v)| (k.clone(), *v)));
         }
+        m.extend(self.derived.iter().map(|(k, v)| (k.clone(), *v)));
         m
     }
 
@@ -502,9 +515,18 @@ pub fn run(
                     }
                 })
                 .collect();
-            CaseResult { case, stages }
+            CaseResult {
+                case,
+                stages,
+                derived: Metrics::new(),
+            }
         })
-        .collect();
+        .collect::<Vec<_>>();
+    let derived = pipeline.compare(&results, &cache);
+    let mut results = results;
+    for (c, d) in results.iter_mut().zip(derived) {
+        c.derived = d;
+    }
     Ok(RunReport {
         cases: results,
         warnings: warnings.into_inner().unwrap_or_default(),

@@ -293,6 +293,10 @@ impl super::Pipeline for StandardPipeline {
             }
         }
     }
+
+    fn compare(&self, cases: &[super::CaseResult], cache: &super::cache::Cache) -> Vec<Metrics> {
+        super::knee::compare_knee_cases(cases, cache)
+    }
 }
 
 fn from_params<T: serde::de::DeserializeOwned>(stage: &PlannedStage) -> Result<T, StageError> {

@@ -172,7 +172,8 @@ const GRAFT_FIELDS: &[FieldSpec] = &[
     def("diameter", Number(D::LENGTH), 6.35e-3),
     def("depth", Number(D::LENGTH), 10e-3),
     def("length", Number(D::LENGTH), 10e-3),
-    def("recess", Number(D::LENGTH), 0.0),
+    // default: seated on the hole bottom, recess = depth − length
+    opt("recess", Number(D::LENGTH)),
     def("bvtv", Number(D::NONE), 0.646),
 ];
 
@@ -183,7 +184,8 @@ const PIN_FIELDS: &[FieldSpec] = &[
     def("diameter", Number(D::LENGTH), 6.35e-3),
     def("depth", Number(D::LENGTH), 10e-3),
     def("length", Number(D::LENGTH), 10e-3),
-    def("recess", Number(D::LENGTH), 0.0),
+    // default: seated on the hole bottom, recess = depth − length
+    opt("recess", Number(D::LENGTH)),
     choice("material", &["steel", "rigid"], "steel"),
 ];
 
