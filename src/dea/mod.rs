@@ -17,6 +17,8 @@
 //!
 //! Units: any consistent system (arthro uses mm, N, MPa).
 
+pub mod knee;
+
 use serde::{Deserialize, Serialize};
 
 /// One spring: a facet of the contact surface.
