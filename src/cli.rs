@@ -67,6 +67,41 @@ pub enum Command {
         #[command(flatten)]
         run: RunArgs,
     },
+    /// Diagnose the gap between a knee study's model (knee DEA) and
+    /// measurements: where, which effect, how far.
+    Diagnose {
+        /// The study file (synthetic_knee cases).
+        file: PathBuf,
+        /// Measurements: JSON data set or CSV of scalars (see `diagnosis::measured`).
+        #[arg(long)]
+        measured: PathBuf,
+        /// Also write the diagnosis as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Write PNG maps (measured, model, |residual|) into this folder.
+        #[arg(long)]
+        png: Option<PathBuf>,
+        /// Restrict the candidate library (comma-separated effect names).
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
+    },
+    /// Blind test of the diagnosis on synthetic measurements with hidden effects.
+    Blindtest {
+        /// The study file (synthetic_knee cases).
+        file: PathBuf,
+        /// Number of blind cases.
+        #[arg(long, default_value_t = 30)]
+        cases: usize,
+        /// Seed of the truth generator.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Folder for the measurement files and the revealed truth.
+        #[arg(long, default_value = "blindtest")]
+        dir: PathBuf,
+        /// Also write the scored report as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
 }
 
 /// Options shared by commands that run stages.
@@ -139,6 +174,20 @@ fn dispatch(cli: Cli) -> Result<ExitCode, String> {
             inp,
             run,
         } => export(&file, vtu.as_deref(), inp.as_deref(), &run),
+        Command::Diagnose {
+            file,
+            measured,
+            json,
+            png,
+            only,
+        } => diagnose(&file, &measured, json.as_deref(), png.as_deref(), only),
+        Command::Blindtest {
+            file,
+            cases,
+            seed,
+            dir,
+            json,
+        } => blindtest(&file, cases, seed, &dir, json.as_deref()),
     }
 }
 
@@ -538,6 +587,95 @@ fn export(
     }
     for p in written {
         println!("wrote {}", p.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn knee_cases(s: &Study) -> Result<Vec<(String, crate::runner::knee::KneeRecipe)>, String> {
+    study::expand(s)
+        .iter()
+        .map(|c| {
+            if c.specimen.kind != "synthetic_knee" {
+                return Err(format!(
+                    "error: case `{}`: diagnosis needs synthetic_knee cases",
+                    c.name
+                ));
+            }
+            crate::runner::knee::knee_recipe(c)
+                .map(|r| (c.name.clone(), r))
+                .map_err(|e| format!("error: case `{}`: {e}", c.name))
+        })
+        .collect()
+}
+
+fn diagnose(
+    file: &Path,
+    measured: &Path,
+    json: Option<&Path>,
+    png: Option<&Path>,
+    only: Vec<String>,
+) -> Result<ExitCode, String> {
+    use crate::diagnosis;
+    let (_, s) = load(file)?;
+    let data = diagnosis::measured::read_measured(measured).map_err(|e| e.to_string())?;
+    let model = diagnosis::forward::KneeDeaForward::new(
+        knee_cases(&s)?,
+        crate::dea::knee::KneeDeaOptions::default(),
+        6,
+    )
+    .map_err(|e| format!("error: {e}"))?;
+    for n in &only {
+        if diagnosis::effects::effect(n).is_none() {
+            let names = diagnosis::effects::LIBRARY.iter().map(|e| e.name);
+            let hint = crate::language::diagnostic::did_you_mean(n, names).unwrap_or_default();
+            return Err(format!("error: unknown effect `{n}` {hint}"));
+        }
+    }
+    let opts = diagnosis::DiagnosisOptions {
+        only,
+        ..Default::default()
+    };
+    let d = diagnosis::diagnose(&model, &data, &opts).map_err(|e| format!("error: {e}"))?;
+    print!("{}", d.to_text());
+    if let Some(j) = json {
+        let text = serde_json::to_string_pretty(&d).map_err(|e| format!("error: {e}"))?;
+        std::fs::write(j, text).map_err(|e| format!("error: cannot write {}: {e}", j.display()))?;
+    }
+    if let Some(dir) = png {
+        diagnosis::write_maps(&d, &data, &model, dir).map_err(|e| format!("error: {e}"))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn blindtest(
+    file: &Path,
+    cases: usize,
+    seed: u64,
+    dir: &Path,
+    json: Option<&Path>,
+) -> Result<ExitCode, String> {
+    use crate::diagnosis;
+    let (_, s) = load(file)?;
+    let kc = knee_cases(&s)?;
+    let started = std::time::Instant::now();
+    let model = diagnosis::forward::KneeDeaForward::new(
+        kc.clone(),
+        crate::dea::knee::KneeDeaOptions::default(),
+        6,
+    )
+    .map_err(|e| format!("error: {e}"))?;
+    let opts = diagnosis::blindtest::BlindOptions {
+        cases,
+        seed,
+        ..Default::default()
+    };
+    let report = diagnosis::blindtest::blindtest(&kc, &model, dir, &opts, &|m| eprintln!("{m}"))
+        .map_err(|e| format!("error: {e}"))?;
+    print!("{}", report.to_text());
+    println!("wall time {:.1} s", started.elapsed().as_secs_f64());
+    if let Some(j) = json {
+        let text = serde_json::to_string_pretty(&report).map_err(|e| format!("error: {e}"))?;
+        std::fs::write(j, text).map_err(|e| format!("error: cannot write {}: {e}", j.display()))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -11,6 +11,7 @@ pub mod claims;
 pub mod cli;
 pub mod contact;
 pub mod dea;
+pub mod diagnosis;
 pub mod fe;
 pub mod geometry;
 pub mod language;

@@ -83,7 +83,8 @@ impl Default for KneeDeaOptions {
 pub struct KneeDeaAdjust {
     /// Factor on the cartilage constrained modulus.
     pub cartilage_modulus_scale: f64,
-    /// Factor on both cartilage thicknesses.
+    /// Factor on both cartilage thicknesses, bones fixed (the articular
+    /// surfaces move by the change in thickness).
     pub cartilage_thickness_scale: f64,
     /// Factor on the bone modulus `k` of `E = k·BV/TV`.
     pub bone_modulus_scale: f64,
@@ -407,6 +408,9 @@ pub fn solve_knee_dea(
         let mut gap = n.femur_z - tib + tilt * x;
         let mut h_f = n.h_f * a.cartilage_thickness_scale;
         let h_t = n.h_t * a.cartilage_thickness_scale;
+        // the bones stay put: thicker cartilage closes the gap by the extra
+        // thickness (more where the cartilage is thick)
+        gap -= (a.cartilage_thickness_scale - 1.0) * (n.h_f + n.h_t);
         let mut femoral_bone = true;
         if n.hole > 0 {
             let hole: &Hole = &recipe.holes[(n.hole - 1) as usize];

@@ -1,0 +1,463 @@
+//! Blind test of the diagnosis: synthetic measurements from truth models with
+//! one hidden effect each, written to files without labels, diagnosed from
+//! those files only, then revealed and scored.
+//!
+//! # Truth generator
+//! For blind case `b`, a splitmix64 stream seeded with `seed` and `b` draws
+//! the hidden effect: none (null, 10 %), out of the candidate library
+//! (15 %: an antero-posterior gradient of the cartilage modulus, or a
+//! waviness of the tibial surface, [`crate::dea::knee::KneeDeaAdjust`]), or
+//! one of the library's effects (uniformly), with a magnitude drawn from
+//! a detectable range ([`truth_ranges`], inside the candidate bounds). The
+//! truth model is the knee DEA at a finer grid (0.2 mm vs 0.3 mm), sampled
+//! at the exact flexion (the diagnosis interpolates flexion offsets on a
+//! 0.5° grid), read with 12 × 12 sub-samples per sensel (the diagnosis
+//! uses 6 × 6), plus seeded sensel noise (3 % relative and 0.01 MPa
+//! absolute, before saturation and threshold). Only the measurement files
+//! cross to the diagnosis; the labels are written after every diagnosis.
+//!
+//! # Not an entirely independent truth
+//! Truth and diagnosis share the DEA and the sensor-reading code: the
+//! differences are resolution, flexion interpolation and noise. The test
+//! therefore measures identifiability and the search, not model-form error
+//! (except for the out-of-library effects).
+
+use super::effects::{Augment, LIBRARY, effect};
+use super::forward::{ForwardModel, finish_readings, observation, raw_readings};
+use super::measured::{Measured, MeasuredCase, MeasuredMap, read_measured};
+use super::{DiagnosisError, DiagnosisOptions, diagnose};
+use crate::dea::knee::{KneeDeaAdjust, KneeDeaOptions, sample_geometry, solve_knee_dea};
+use crate::geometry::rng::SplitMix64;
+use crate::runner::knee::{KneeRecipe, default_sensor};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Settings of a blind test.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlindOptions {
+    /// Number of blind cases (each a full measurement set of the study).
+    pub cases: usize,
+    /// Seed of the truth generator.
+    pub seed: u64,
+    /// Relative sensel noise (sd).
+    pub noise_relative: f64,
+    /// Absolute sensel noise (sd), Pa.
+    pub noise_absolute: f64,
+    /// Grid spacing of the truth model, mm.
+    pub truth_spacing: f64,
+    /// Diagnosis settings.
+    pub diagnosis: DiagnosisOptions,
+}
+
+impl Default for BlindOptions {
+    /// 30 cases, seed 1, 3 % + 0.01 MPa noise, 0.2 mm truth grid.
+    fn default() -> Self {
+        Self {
+            cases: 30,
+            seed: 1,
+            noise_relative: 0.03,
+            noise_absolute: 0.01e6,
+            truth_spacing: 0.2,
+            diagnosis: DiagnosisOptions::default(),
+        }
+    }
+}
+
+/// The hidden effect of a blind case.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Truth {
+    /// No effect (noise only).
+    Null,
+    /// A library effect with its parameter values (display units).
+    Library {
+        /// Effect name.
+        effect: String,
+        /// Parameter values.
+        params: Vec<f64>,
+    },
+    /// An effect outside the library.
+    OutOfLibrary {
+        /// `modulus_gradient_ap` or `surface_wave`.
+        effect: String,
+        /// Its magnitude.
+        value: f64,
+    },
+}
+
+impl Truth {
+    /// Label for the confusion matrix.
+    pub fn label(&self) -> String {
+        match self {
+            Truth::Null => "null".into(),
+            Truth::Library { effect, .. } => effect.clone(),
+            Truth::OutOfLibrary { effect, .. } => format!("out:{effect}"),
+        }
+    }
+}
+
+/// Drawn magnitude ranges `(lo, hi)` of |parameter − base| per library
+/// effect and parameter (display units); the sign is drawn separately for
+/// two-sided effects, scale factors are drawn as `base·f` or `base/f`.
+pub fn truth_ranges(name: &str) -> &'static [(f64, f64)] {
+    match name {
+        "sensor_averaging" => &[(0.7, 1.0)],
+        "sensor_threshold" => &[(0.25, 0.5)],
+        "sensor_saturation" => &[(1.8, 2.6)],
+        "sensor_shift" => &[(1.0, 2.5)],
+        "sensor_rotation" => &[(4.0, 8.0)],
+        "bone_modulus_scale" => &[(2.5, 4.0)],
+        "cartilage_modulus_scale" => &[(1.6, 2.4)],
+        "cartilage_thickness_scale" => &[(1.25, 1.45)],
+        "plateau_curvature_scale" => &[(1.8, 2.6)],
+        "load_misalignment" => &[(1.0, 2.5)],
+        "flexion_offset" => &[(2.0, 4.0)],
+        "fill_recess" => &[(0.4, 1.0)],
+        _ => &[],
+    }
+}
+
+fn uniform(r: &mut SplitMix64, (lo, hi): (f64, f64)) -> f64 {
+    lo + (hi - lo) * r.next_f64()
+}
+
+/// Draw the hidden effect of blind case `b`.
+pub fn draw_truth(seed: u64, b: usize) -> Truth {
+    let mut r =
+        SplitMix64::new(seed ^ (0xB11D_0000_u64 + b as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    r.next_u64();
+    let u = r.next_f64();
+    if u < 0.10 {
+        return Truth::Null;
+    }
+    if u < 0.25 {
+        return if r.next_f64() < 0.5 {
+            let s = if r.next_f64() < 0.5 { -1.0 } else { 1.0 };
+            Truth::OutOfLibrary {
+                effect: "modulus_gradient_ap".into(),
+                value: s * uniform(&mut r, (0.5, 0.8)),
+            }
+        } else {
+            Truth::OutOfLibrary {
+                effect: "surface_wave".into(),
+                value: uniform(&mut r, (0.06, 0.12)),
+            }
+        };
+    }
+    let e = &LIBRARY[(r.next_u64() % LIBRARY.len() as u64) as usize];
+    let ranges = truth_ranges(e.name);
+    let params = e
+        .params
+        .iter()
+        .enumerate()
+        .map(|(j, p)| {
+            let range = ranges.get(j).or(ranges.first()).copied();
+            let m = uniform(&mut r, range.unwrap_or((0.0, 0.0)));
+            let neg = r.next_f64() < 0.5;
+            match e.name {
+                "sensor_averaging" | "sensor_saturation" | "fill_recess" => m,
+                "sensor_threshold" | "sensor_shift" => m,
+                _ if p.log => {
+                    if neg {
+                        1.0 / m
+                    } else {
+                        m
+                    }
+                }
+                _ => {
+                    if neg {
+                        -m
+                    } else {
+                        m
+                    }
+                }
+            }
+        })
+        .collect::<Vec<f64>>();
+    let params = if e.name == "sensor_shift" {
+        // magnitude params[0], direction drawn uniformly
+        let d = params[0].abs();
+        let ang = 2.0 * std::f64::consts::PI * r.next_f64();
+        vec![d * ang.cos(), d * ang.sin()]
+    } else {
+        params
+    };
+    Truth::Library {
+        effect: e.name.into(),
+        params,
+    }
+}
+
+/// The truth's augmentation.
+fn truth_augment(t: &Truth) -> Augment {
+    match t {
+        Truth::Null => Augment::default(),
+        Truth::Library { effect: e, params } => {
+            effect(e).map_or(Augment::default(), |e| e.augment(params))
+        }
+        Truth::OutOfLibrary { effect: e, value } => Augment {
+            model: KneeDeaAdjust {
+                modulus_gradient_ap: if e == "modulus_gradient_ap" {
+                    *value
+                } else {
+                    0.0
+                },
+                surface_wave: if e == "surface_wave" { *value } else { 0.0 },
+                ..KneeDeaAdjust::default()
+            },
+            ..Augment::default()
+        },
+    }
+}
+
+/// Synthetic measurements of `cases` under truth `t` (module docs).
+pub fn synthesize(
+    cases: &[(String, KneeRecipe)],
+    t: &Truth,
+    noise: (f64, f64, u64),
+    spacing: f64,
+) -> Result<Measured, DiagnosisError> {
+    let a = truth_augment(t);
+    let opts = KneeDeaOptions {
+        spacing,
+        ..KneeDeaOptions::default()
+    };
+    let mut out = Measured {
+        file: String::new(),
+        cases: BTreeMap::new(),
+    };
+    for (k, (name, recipe)) in cases.iter().enumerate() {
+        let err =
+            |e: crate::dea::knee::KneeDeaError| DiagnosisError::Model(format!("truth {name}: {e}"));
+        let geo = sample_geometry(recipe, recipe.flexion_deg + a.flexion_offset_deg, &opts)
+            .map_err(err)?;
+        let sol = solve_knee_dea(&geo, recipe, &a.model, &opts).map_err(err)?;
+        let spec = recipe
+            .sensor
+            .clone()
+            .unwrap_or_else(|| default_sensor(&recipe.knee));
+        let mut raw = raw_readings(&sol, &spec, &a.sensor, 12);
+        let mut rng = SplitMix64::new(noise.2 ^ (k as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F));
+        for v in raw.iter_mut() {
+            let (n1, n2) = (rng.next_normal(), rng.next_normal());
+            *v += *v * noise.0 * n1 + noise.1 * n2;
+        }
+        finish_readings(&mut raw, &a.sensor);
+        let ob = observation(raw, &spec, geo.midline * 1e-3);
+        out.cases.insert(
+            name.clone(),
+            MeasuredCase {
+                scalars: ob.scalars,
+                map: Some(MeasuredMap {
+                    rows: spec.rows,
+                    cols: spec.cols,
+                    pitch: spec.pitch,
+                    origin: None,
+                    rotation: None,
+                    values: ob.map,
+                }),
+                at: (1, 1),
+            },
+        );
+    }
+    Ok(out)
+}
+
+/// One blind case's outcome.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlindOutcome {
+    /// Measurement file.
+    pub file: String,
+    /// The hidden truth (revealed).
+    pub truth: Truth,
+    /// The diagnosis verdict (`None`: unexplained).
+    pub verdict: Option<String>,
+    /// Held-out gap before and after the verdict's effect.
+    pub held_out_gap: (f64, f64),
+    /// Wall time of the diagnosis, s.
+    pub seconds: f64,
+}
+
+/// The scored blind test.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlindReport {
+    /// Every case.
+    pub outcomes: Vec<BlindOutcome>,
+    /// Top-1 accuracy over in-library cases.
+    pub top1: f64,
+    /// In-library cases.
+    pub in_library: usize,
+    /// False-attribution rate over null and out-of-library cases.
+    pub false_attribution: f64,
+    /// Null + out-of-library cases.
+    pub negatives: usize,
+    /// Mean held-out gap shrink `1 − J_after/J_before` of correct attributions.
+    pub mean_shrink: f64,
+    /// Confusion counts: (truth label, verdict label) → count.
+    pub confusion: BTreeMap<String, BTreeMap<String, usize>>,
+    /// Distinct in-library effects drawn.
+    pub effects_drawn: usize,
+}
+
+/// Run the blind test: write measurement files into `dir`, diagnose each
+/// from its file with `model` (the base model), then reveal and score.
+/// `progress` is told about each case.
+pub fn blindtest(
+    cases: &[(String, KneeRecipe)],
+    model: &dyn ForwardModel,
+    dir: &Path,
+    opts: &BlindOptions,
+    progress: &dyn Fn(&str),
+) -> Result<BlindReport, DiagnosisError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| DiagnosisError::Input(format!("cannot create {}: {e}", dir.display())))?;
+    // 1. truth → files (labels stay in memory)
+    let mut truths = Vec::new();
+    let mut files = Vec::new();
+    for b in 0..opts.cases {
+        let t = draw_truth(opts.seed, b);
+        let m = synthesize(
+            cases,
+            &t,
+            (
+                opts.noise_relative,
+                opts.noise_absolute,
+                opts.seed.wrapping_add(b as u64),
+            ),
+            opts.truth_spacing,
+        )?;
+        let f = dir.join(format!("blind_{b:03}.json"));
+        std::fs::write(&f, m.to_json())
+            .map_err(|e| DiagnosisError::Input(format!("cannot write {}: {e}", f.display())))?;
+        truths.push(t);
+        files.push(f);
+    }
+    // 2. diagnose from the files only
+    let mut verdicts = Vec::new();
+    for f in &files {
+        let m = read_measured(f)?;
+        let d = diagnose(model, &m, &opts.diagnosis)?;
+        let after = d.winner.as_ref().map_or(d.base_objective.1, |_| {
+            d.base_objective.1 * (1.0 - d.candidates[0].held_out_share).max(0.0).sqrt()
+        });
+        progress(&format!(
+            "{}: {} ({:.1} s)",
+            f.display(),
+            d.winner.as_deref().unwrap_or("unexplained"),
+            d.seconds
+        ));
+        verdicts.push((d.winner.clone(), (d.base_objective.1, after), d.seconds));
+    }
+    // 3. reveal
+    let truth_file = dir.join("truth.json");
+    std::fs::write(
+        &truth_file,
+        serde_json::to_string_pretty(&truths).unwrap_or_default(),
+    )
+    .map_err(|e| DiagnosisError::Input(format!("cannot write {}: {e}", truth_file.display())))?;
+    let mut outcomes = Vec::new();
+    let mut confusion: BTreeMap<String, BTreeMap<String, usize>> = BTreeMap::new();
+    let (mut hits, mut lib, mut neg, mut false_attr) = (0usize, 0usize, 0usize, 0usize);
+    let mut shrinks = Vec::new();
+    let mut drawn = std::collections::BTreeSet::new();
+    for ((t, f), (v, gap, secs)) in truths.into_iter().zip(files).zip(verdicts) {
+        *confusion
+            .entry(t.label())
+            .or_default()
+            .entry(v.clone().unwrap_or_else(|| "unexplained".into()))
+            .or_default() += 1;
+        match &t {
+            Truth::Library { effect, .. } => {
+                lib += 1;
+                drawn.insert(effect.clone());
+                if v.as_deref() == Some(effect) {
+                    hits += 1;
+                    shrinks.push(if gap.0 > 0.0 {
+                        1.0 - gap.1 / gap.0
+                    } else {
+                        0.0
+                    });
+                }
+            }
+            _ => {
+                neg += 1;
+                if v.is_some() {
+                    false_attr += 1;
+                }
+            }
+        }
+        outcomes.push(BlindOutcome {
+            file: f.display().to_string(),
+            truth: t,
+            verdict: v,
+            held_out_gap: gap,
+            seconds: secs,
+        });
+    }
+    let ratio = |a: usize, b: usize| if b > 0 { a as f64 / b as f64 } else { 0.0 };
+    Ok(BlindReport {
+        outcomes,
+        top1: ratio(hits, lib),
+        in_library: lib,
+        false_attribution: ratio(false_attr, neg),
+        negatives: neg,
+        mean_shrink: if shrinks.is_empty() {
+            0.0
+        } else {
+            shrinks.iter().sum::<f64>() / shrinks.len() as f64
+        },
+        confusion,
+        effects_drawn: drawn.len(),
+    })
+}
+
+impl BlindReport {
+    /// The report as text.
+    pub fn to_text(&self) -> String {
+        let mut s = String::new();
+        for o in &self.outcomes {
+            let truth = match &o.truth {
+                Truth::Null => "null".to_string(),
+                Truth::Library { effect, params } => format!("{effect} {params:.3?}"),
+                Truth::OutOfLibrary { effect, value } => {
+                    format!("out-of-library {effect} {value:.3}")
+                }
+            };
+            let _ = writeln!(
+                s,
+                "{}: truth {truth}; verdict {}; held-out gap {:.4} -> {:.4}; {:.1} s",
+                o.file,
+                o.verdict.as_deref().unwrap_or("unexplained"),
+                o.held_out_gap.0,
+                o.held_out_gap.1,
+                o.seconds
+            );
+        }
+        let _ = writeln!(s, "\nconfusion (truth -> verdict: count)");
+        for (t, row) in &self.confusion {
+            let cells: Vec<String> = row.iter().map(|(v, n)| format!("{v}: {n}")).collect();
+            let _ = writeln!(s, "  {t:<28} {}", cells.join(", "));
+        }
+        let _ = writeln!(
+            s,
+            "\n{} blind cases, {} in-library over {} distinct effects, {} null/out-of-library",
+            self.outcomes.len(),
+            self.in_library,
+            self.effects_drawn,
+            self.negatives
+        );
+        let _ = writeln!(s, "top-1 accuracy (in-library): {:.1}%", 100.0 * self.top1);
+        let _ = writeln!(
+            s,
+            "false attributions (null + out-of-library): {:.1}%",
+            100.0 * self.false_attribution
+        );
+        let _ = writeln!(
+            s,
+            "mean held-out gap shrink of correct attributions: {:.1}%",
+            100.0 * self.mean_shrink
+        );
+        s
+    }
+}

@@ -1,0 +1,960 @@
+//! Sim-to-real gap diagnosis: given measurements of a study's cases, say
+//! **where** the model misses them, **which** candidate effect explains the
+//! miss best on held-out cases, and **how far** adding it closes the gap.
+//!
+//! # Objective
+//! Per case `i` with measured map `t` and predicted map `o` (Pa, same
+//! grid), the residual vector is
+//! `r = [(o_k − t_k)/(p̄·√N)]_k ∪ [(ô_m − s_m)/(|s_m|·√M)]_m`: every sensel
+//! `k`, scaled by the measured mean pressure `p̄` and the number `N` of
+//! measured active sensels, and every measured sensor scalar `m` (M of them)
+//! as a relative error. The gap of a set of cases is the RMS
+//! `J = √(mean_i |r_i|²)`. A candidate's explained share on a case set is
+//! `1 − J(θ*)²/J(θ₀)²` (θ₀ its no-effect values).
+//!
+//! # Which
+//! The cases are split into a fit subset and a held-out subset
+//! ([`DiagnosisOptions::held_out_every`]). Every candidate is screened by
+//! a linearised (Gauss–Newton, secant-sensitivity) prediction of its
+//! explained share on the fit cases; the `leaders` best are calibrated
+//! (bounded coarse scan, then golden section in 1-D or pattern search in
+//! 2-D, in log space for scale factors) on the fit cases and scored on the
+//! held-out cases. The winner is the leader with the largest held-out
+//! explained share; below [`DiagnosisOptions::unexplained_below`] the
+//! verdict is "unexplained". The parameter uncertainty is the Gauss–Newton
+//! standard error at the optimum, `σ² = s²(JᵀJ)⁻¹` with `s² = |r|²/(n − p)`,
+//! treating sensel residuals as independent: neighbouring sensels are
+//! correlated, so it is a lower bound.
+
+pub mod blindtest;
+pub mod effects;
+pub mod forward;
+pub mod measured;
+
+use effects::{Augment, Effect, LIBRARY};
+use forward::{ForwardModel, Observation};
+use measured::{Measured, MeasuredErrors};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+
+/// Why a diagnosis failed.
+#[derive(Debug, thiserror::Error)]
+pub enum DiagnosisError {
+    /// Bad input (study, options, measurements that do not fit the study).
+    #[error("{0}")]
+    Input(String),
+    /// The forward model failed.
+    #[error("forward model: {0}")]
+    Model(String),
+    /// Measurement file problems.
+    #[error("{0}")]
+    Measured(#[from] MeasuredErrors),
+}
+
+/// Settings of a diagnosis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosisOptions {
+    /// Case `i` is held out when `i % held_out_every == held_out_every / 2`
+    /// (3: the middle load of every variant of the knee study).
+    pub held_out_every: usize,
+    /// How many screened candidates are calibrated.
+    pub leaders: usize,
+    /// Held-out explained share below which the gap is "unexplained".
+    pub unexplained_below: f64,
+    /// Restrict the library to these effects (empty: all).
+    pub only: Vec<String>,
+}
+
+impl Default for DiagnosisOptions {
+    /// Every third case held out, 4 leaders, unexplained below 50 %.
+    fn default() -> Self {
+        Self {
+            held_out_every: 3,
+            leaders: 4,
+            unexplained_below: 0.5,
+            only: Vec::new(),
+        }
+    }
+}
+
+/// A measured target of one case on the nominal grid.
+#[derive(Debug, Clone, PartialEq)]
+struct Target {
+    map: Option<Vec<f64>>,
+    scalars: Vec<(String, f64)>,
+    p_ref: f64,
+    n_ref: f64,
+}
+
+/// Residual vector of one case (module docs).
+fn residual(o: &Observation, t: &Target) -> Vec<f64> {
+    let mut r = Vec::new();
+    if let Some(m) = &t.map {
+        let w = 1.0 / (t.p_ref * t.n_ref.sqrt());
+        r.extend(o.map.iter().zip(m).map(|(a, b)| (a - b) * w));
+    }
+    let ws = 1.0 / (t.scalars.len().max(1) as f64).sqrt();
+    for (k, s) in &t.scalars {
+        let pred = o.scalars.get(k).copied().unwrap_or(0.0);
+        r.push((pred - s) / s.abs().max(1e-30) * ws);
+    }
+    r
+}
+
+fn sq(r: &[f64]) -> f64 {
+    r.iter().map(|x| x * x).sum()
+}
+
+/// One evaluation of an objective during a calibration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrajectoryPoint {
+    /// Parameter values (display units).
+    pub params: Vec<f64>,
+    /// Objective `J` on the fit cases.
+    pub objective: f64,
+}
+
+/// The result for one candidate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CandidateResult {
+    /// Effect name.
+    pub effect: String,
+    /// Parameter names with units.
+    pub param_names: Vec<String>,
+    /// Linearised explained share on the fit cases (screening).
+    pub screening_share: f64,
+    /// Whether it was calibrated (a leader).
+    pub calibrated: bool,
+    /// Fitted parameter values (display units).
+    pub params: Vec<f64>,
+    /// Gauss–Newton standard errors (display units).
+    pub std_error: Vec<f64>,
+    /// Explained share on the fit cases.
+    pub fit_share: f64,
+    /// Explained share on the held-out cases.
+    pub held_out_share: f64,
+    /// The objective's trajectory during calibration.
+    pub trajectory: Vec<TrajectoryPoint>,
+}
+
+/// Gap of one case and region (module docs of [`where_analysis`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RegionGap {
+    /// Region name (`medial`, `edge_ring`, `hole_1`, …).
+    pub region: String,
+    /// Measured − predicted active area in the region, m².
+    pub area_gap: f64,
+    /// Share of the case's total area gap (signed).
+    pub area_share: f64,
+    /// Share of the case's squared map residual.
+    pub residual_share: f64,
+}
+
+/// Metric gaps of one case.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CaseGap {
+    /// Case name.
+    pub case: String,
+    /// Held out (not used to fit).
+    pub held_out: bool,
+    /// Per metric: (name, measured, base prediction, prediction with the winner) SI.
+    pub metrics: Vec<(String, f64, f64, Option<f64>)>,
+    /// Per region.
+    pub regions: Vec<RegionGap>,
+    /// Case objective before and after the winner.
+    pub objective: (f64, Option<f64>),
+    /// Residual map (measured − base), Pa.
+    #[serde(skip)]
+    pub residual_map: Vec<f64>,
+}
+
+/// A full diagnosis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Diagnosis {
+    /// Fit case names.
+    pub fit_cases: Vec<String>,
+    /// Held-out case names.
+    pub held_out_cases: Vec<String>,
+    /// Gap before any effect: fit and held-out objective.
+    pub base_objective: (f64, f64),
+    /// Candidates, ranked (calibrated first, by held-out share).
+    pub candidates: Vec<CandidateResult>,
+    /// The winner, or `None`: unexplained.
+    pub winner: Option<String>,
+    /// Threshold used for "unexplained".
+    pub unexplained_below: f64,
+    /// Where and how far, per case.
+    pub cases: Vec<CaseGap>,
+    /// Wall time, s (not part of any comparison).
+    pub seconds: f64,
+}
+
+struct Problem<'a> {
+    model: &'a dyn ForwardModel,
+    targets: Vec<Option<Target>>,
+}
+
+impl Problem<'_> {
+    fn residuals(&self, cases: &[usize], a: &Augment) -> Result<Vec<Vec<f64>>, DiagnosisError> {
+        cases
+            .par_iter()
+            .map(|&i| {
+                let o = self.model.predict(i, a)?;
+                Ok(self.targets[i]
+                    .as_ref()
+                    .map_or(Vec::new(), |t| residual(&o, t)))
+            })
+            .collect()
+    }
+
+    fn objective(&self, cases: &[usize], a: &Augment) -> Result<f64, DiagnosisError> {
+        let r = self.residuals(cases, a)?;
+        Ok((r.iter().map(|x| sq(x)).sum::<f64>() / cases.len().max(1) as f64).sqrt())
+    }
+
+    fn stacked(&self, cases: &[usize], a: &Augment) -> Result<Vec<f64>, DiagnosisError> {
+        Ok(self.residuals(cases, a)?.concat())
+    }
+}
+
+fn values_at(e: &Effect, u: &[f64]) -> Vec<f64> {
+    e.params
+        .iter()
+        .zip(u)
+        .map(|(p, &s)| p.from_unit(s))
+        .collect()
+}
+
+/// Solve a 1×1 or 2×2 normal system `A x = b` (None if singular).
+fn solve_small(a: &[[f64; 2]; 2], b: &[f64; 2], n: usize) -> Option<[f64; 2]> {
+    if n == 1 {
+        return (a[0][0] > 0.0).then(|| [b[0] / a[0][0], 0.0]);
+    }
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    if det.abs() <= 1e-14 * (a[0][0] * a[1][1]).abs().max(1e-300) {
+        return None;
+    }
+    Some([
+        (b[0] * a[1][1] - b[1] * a[0][1]) / det,
+        (a[0][0] * b[1] - a[1][0] * b[0]) / det,
+    ])
+}
+
+/// Jacobian columns (unit coordinates) and normal matrix.
+fn normal(cols: &[Vec<f64>], r: &[f64]) -> ([[f64; 2]; 2], [f64; 2]) {
+    let mut a = [[0.0; 2]; 2];
+    let mut b = [0.0; 2];
+    for (j, cj) in cols.iter().enumerate() {
+        b[j] = -cj.iter().zip(r).map(|(x, y)| x * y).sum::<f64>();
+        for (k, ck) in cols.iter().enumerate() {
+            a[j][k] = cj.iter().zip(ck).map(|(x, y)| x * y).sum();
+        }
+    }
+    (a, b)
+}
+
+fn screen(p: &Problem<'_>, fit: &[usize], e: &Effect, r0: &[f64]) -> Result<f64, DiagnosisError> {
+    let u0: Vec<f64> = e.params.iter().map(|q| q.to_unit(q.base)).collect();
+    let mut cols = Vec::new();
+    let mut steps = Vec::new();
+    for j in 0..e.params.len() {
+        let step = if u0[j] + 0.25 <= 1.0 { 0.25 } else { -0.25 };
+        let mut u = u0.clone();
+        u[j] += step;
+        let r = p.stacked(fit, &e.augment(&values_at(e, &u)))?;
+        cols.push(
+            r.iter()
+                .zip(r0)
+                .map(|(a, b)| (a - b) / step)
+                .collect::<Vec<_>>(),
+        );
+        steps.push(step);
+    }
+    let n = cols.len();
+    let (a, b) = normal(&cols, r0);
+    let Some(d) = solve_small(&a, &b, n) else {
+        return Ok(0.0);
+    };
+    let d: Vec<f64> = (0..n)
+        .map(|j| (u0[j] + d[j]).clamp(0.0, 1.0) - u0[j])
+        .collect();
+    let lin: Vec<f64> = (0..r0.len())
+        .map(|k| r0[k] + (0..n).map(|j| cols[j][k] * d[j]).sum::<f64>())
+        .collect();
+    let base = sq(r0);
+    Ok(if base > 0.0 {
+        1.0 - sq(&lin) / base
+    } else {
+        0.0
+    })
+}
+
+type Calibrated = (Vec<f64>, f64, Vec<TrajectoryPoint>);
+
+fn calibrate(p: &Problem<'_>, fit: &[usize], e: &Effect) -> Result<Calibrated, DiagnosisError> {
+    let mut traj = Vec::new();
+    let mut eval = |u: &[f64]| -> Result<f64, DiagnosisError> {
+        let v = values_at(e, u);
+        let j = p.objective(fit, &e.augment(&v))?;
+        traj.push(TrajectoryPoint {
+            params: v,
+            objective: j,
+        });
+        Ok(j)
+    };
+    let u0: Vec<f64> = e.params.iter().map(|q| q.to_unit(q.base)).collect();
+    let mut best = (u0.clone(), eval(&u0)?);
+    if e.params.len() == 1 {
+        let n = 12;
+        for k in 0..=n {
+            let u = [k as f64 / n as f64];
+            let j = eval(&u)?;
+            if j < best.1 {
+                best = (u.to_vec(), j);
+            }
+        }
+        // golden section around the best scan point
+        let h = 1.0 / n as f64;
+        let (mut a, mut b) = ((best.0[0] - h).max(0.0), (best.0[0] + h).min(1.0));
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+        let (mut fc, mut fd) = (eval(&[c])?, eval(&[d])?);
+        for _ in 0..14 {
+            if fc < fd {
+                (b, d, fd) = (d, c, fc);
+                c = b - g * (b - a);
+                fc = eval(&[c])?;
+            } else {
+                (a, c, fc) = (c, d, fd);
+                d = a + g * (b - a);
+                fd = eval(&[d])?;
+            }
+        }
+        for (u, j) in [(c, fc), (d, fd)] {
+            if j < best.1 {
+                best = (vec![u], j);
+            }
+        }
+    } else {
+        let n = 8;
+        for i in 0..=n {
+            for k in 0..=n {
+                let u = [i as f64 / n as f64, k as f64 / n as f64];
+                let j = eval(&u)?;
+                if j < best.1 {
+                    best = (u.to_vec(), j);
+                }
+            }
+        }
+        let mut step = 0.5 / n as f64;
+        while step > 2e-3 {
+            let mut moved = false;
+            for (di, dk) in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
+                let u = [
+                    (best.0[0] + di * step).clamp(0.0, 1.0),
+                    (best.0[1] + dk * step).clamp(0.0, 1.0),
+                ];
+                let j = eval(&u)?;
+                if j < best.1 {
+                    best = (u.to_vec(), j);
+                    moved = true;
+                }
+            }
+            if !moved {
+                step *= 0.5;
+            }
+        }
+    }
+    Ok((best.0, best.1, traj))
+}
+
+fn std_errors(
+    p: &Problem<'_>,
+    fit: &[usize],
+    e: &Effect,
+    u: &[f64],
+) -> Result<Vec<f64>, DiagnosisError> {
+    let r = p.stacked(fit, &e.augment(&values_at(e, u)))?;
+    let h = 0.01;
+    let mut cols = Vec::new();
+    let mut dv = Vec::new();
+    for j in 0..u.len() {
+        let (mut up, mut dn) = (u.to_vec(), u.to_vec());
+        up[j] = (u[j] + h).min(1.0);
+        dn[j] = (u[j] - h).max(0.0);
+        let (rp, rm) = (
+            p.stacked(fit, &e.augment(&values_at(e, &up)))?,
+            p.stacked(fit, &e.augment(&values_at(e, &dn)))?,
+        );
+        let du = up[j] - dn[j];
+        cols.push(
+            rp.iter()
+                .zip(&rm)
+                .map(|(a, b)| (a - b) / du)
+                .collect::<Vec<_>>(),
+        );
+        let q = &e.params[j];
+        dv.push((q.from_unit(up[j]) - q.from_unit(dn[j])) / du);
+    }
+    let n = u.len();
+    let (a, _) = normal(&cols, &r);
+    let dof = (r.len().saturating_sub(n)).max(1) as f64;
+    let s2 = sq(&r) / dof;
+    let inv = if n == 1 {
+        [[1.0 / a[0][0], 0.0], [0.0, 0.0]]
+    } else {
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        [
+            [a[1][1] / det, -a[0][1] / det],
+            [-a[1][0] / det, a[0][0] / det],
+        ]
+    };
+    Ok((0..n)
+        .map(|j| {
+            let v = s2 * inv[j][j];
+            if v.is_finite() && v >= 0.0 {
+                v.sqrt() * dv[j].abs()
+            } else {
+                f64::INFINITY
+            }
+        })
+        .collect())
+}
+
+fn targets(
+    model: &dyn ForwardModel,
+    measured: &Measured,
+) -> Result<Vec<Option<Target>>, DiagnosisError> {
+    let names = model.case_names();
+    let spec = model.sensor();
+    measured.check_against(names, (spec.rows, spec.cols, spec.pitch))?;
+    let mut out = Vec::new();
+    for n in names {
+        let Some(c) = measured.cases.get(n) else {
+            out.push(None);
+            continue;
+        };
+        if let Some(m) = &c.map {
+            let off = m.origin.map_or(0.0, |o| {
+                ((o[0] - spec.origin[0]).powi(2) + (o[1] - spec.origin[1]).powi(2)).sqrt()
+            });
+            if off > 1e-6 || m.rotation.is_some_and(|r| (r - spec.rotation).abs() > 1e-9) {
+                return Err(DiagnosisError::Input(format!(
+                    "case `{n}`: maps on a grid placed away from the study's nominal sensor are not supported (origin off by {:.3} mm)",
+                    off * 1e3
+                )));
+            }
+        }
+        let active: Vec<f64> = c
+            .map
+            .as_ref()
+            .map(|m| m.values.iter().copied().filter(|&v| v > 0.0).collect())
+            .unwrap_or_default();
+        let p_ref = if active.is_empty() {
+            1e6
+        } else {
+            active.iter().sum::<f64>() / active.len() as f64
+        };
+        let scalars = c
+            .scalars
+            .iter()
+            .filter(|(k, v)| k.starts_with("sensor_") && v.abs() > 0.0)
+            .map(|(k, v)| (k.clone(), *v))
+            .collect();
+        out.push(Some(Target {
+            map: c.map.as_ref().map(|m| m.values.clone()),
+            scalars,
+            p_ref,
+            n_ref: active.len().max(1) as f64,
+        }));
+    }
+    if out.iter().all(Option::is_none) {
+        return Err(DiagnosisError::Input(
+            "no measured case matches the study".into(),
+        ));
+    }
+    Ok(out)
+}
+
+/// Where-analysis of one case: the area gap and squared-residual shares by
+/// compartment (`medial`/`lateral`, split at `midline`), `anterior`/
+/// `posterior` (split at `ap`), `core`/`edge_ring` of the contact (edge =
+/// sensels active in the measured or predicted map with a neighbour (8-
+/// connected) active in neither, i.e. the outermost ring of the contact),
+/// and `hole_k` (sensel centres within the hole radius + one pitch).
+pub fn where_analysis(
+    spec: &crate::measure::sensor::SensorSpec,
+    measured: &[f64],
+    predicted: &[f64],
+    (midline, ap, holes): (f64, f64, Vec<([f64; 2], f64)>),
+) -> Vec<RegionGap> {
+    let (rows, cols) = (spec.rows, spec.cols);
+    let a = spec.pitch * spec.pitch;
+    let on = |k: usize| measured[k] > 0.0 || predicted[k] > 0.0;
+    let mut regions: Vec<(String, Vec<bool>)> = Vec::new();
+    let mut edge = vec![false; rows * cols];
+    let mut core = vec![false; rows * cols];
+    for r in 0..rows {
+        for c in 0..cols {
+            let k = r * cols + c;
+            if !on(k) {
+                continue;
+            }
+            let mut boundary = false;
+            for dr in -1i64..=1 {
+                for dc in -1i64..=1 {
+                    let (rr, cc) = (r as i64 + dr, c as i64 + dc);
+                    let outside = rr < 0 || cc < 0 || rr >= rows as i64 || cc >= cols as i64;
+                    if outside || !on(rr as usize * cols + cc as usize) {
+                        boundary = true;
+                    }
+                }
+            }
+            edge[k] = boundary;
+            core[k] = !boundary;
+        }
+    }
+    let centres: Vec<[f64; 2]> = (0..rows * cols)
+        .map(|k| spec.sensel_centre(k / cols, k % cols))
+        .collect();
+    regions.push((
+        "medial".into(),
+        centres.iter().map(|x| x[0] < midline).collect(),
+    ));
+    regions.push((
+        "lateral".into(),
+        centres.iter().map(|x| x[0] >= midline).collect(),
+    ));
+    regions.push((
+        "anterior".into(),
+        centres.iter().map(|x| x[1] >= ap).collect(),
+    ));
+    regions.push((
+        "posterior".into(),
+        centres.iter().map(|x| x[1] < ap).collect(),
+    ));
+    regions.push(("core".into(), core));
+    regions.push(("edge_ring".into(), edge));
+    for (h, (hc, rad)) in holes.iter().enumerate() {
+        let rr = rad + spec.pitch;
+        regions.push((
+            format!("hole_{}", h + 1),
+            centres
+                .iter()
+                .map(|x| (x[0] - hc[0]).powi(2) + (x[1] - hc[1]).powi(2) <= rr * rr)
+                .collect(),
+        ));
+    }
+    let gap = |k: usize| (measured[k] > 0.0) as i64 - (predicted[k] > 0.0) as i64;
+    let d2 = |k: usize| (measured[k] - predicted[k]).powi(2);
+    let total_gap: i64 = (0..rows * cols).map(gap).sum();
+    let total_d2: f64 = (0..rows * cols).map(d2).sum();
+    regions
+        .into_iter()
+        .map(|(name, mask)| {
+            let g: i64 = (0..rows * cols).filter(|&k| mask[k]).map(gap).sum();
+            let s: f64 = (0..rows * cols).filter(|&k| mask[k]).map(d2).sum();
+            RegionGap {
+                region: name,
+                area_gap: g as f64 * a,
+                area_share: if total_gap != 0 {
+                    g as f64 / total_gap as f64
+                } else {
+                    0.0
+                },
+                residual_share: if total_d2 > 0.0 { s / total_d2 } else { 0.0 },
+            }
+        })
+        .collect()
+}
+
+/// Diagnose the gap between `model` and `measured` (module docs).
+pub fn diagnose(
+    model: &dyn ForwardModel,
+    measured: &Measured,
+    opts: &DiagnosisOptions,
+) -> Result<Diagnosis, DiagnosisError> {
+    let started = std::time::Instant::now();
+    if opts.held_out_every < 2 || opts.leaders == 0 {
+        return Err(DiagnosisError::Input(
+            "held_out_every must be ≥ 2 and leaders ≥ 1".into(),
+        ));
+    }
+    let p = Problem {
+        model,
+        targets: targets(model, measured)?,
+    };
+    let names = model.case_names();
+    let measured_ids: Vec<usize> = (0..names.len())
+        .filter(|&i| p.targets[i].is_some())
+        .collect();
+    let k = opts.held_out_every;
+    let (held, fit): (Vec<usize>, Vec<usize>) = measured_ids.iter().partition(|&&i| i % k == k / 2);
+    if fit.is_empty() || held.is_empty() {
+        return Err(DiagnosisError::Input(format!(
+            "need measured cases in both the fit and the held-out subsets ({} fit, {} held out)",
+            fit.len(),
+            held.len()
+        )));
+    }
+    let any_fill = measured_ids.iter().any(|&i| model.has_fill(i));
+    let lib: Vec<&Effect> = LIBRARY
+        .iter()
+        .filter(|e| opts.only.is_empty() || opts.only.iter().any(|n| n == e.name))
+        .filter(|e| !e.needs_fill || any_fill)
+        .collect();
+    if lib.is_empty() {
+        return Err(DiagnosisError::Input("no candidate effect applies".into()));
+    }
+    let base = Augment::default();
+    let r0 = p.stacked(&fit, &base)?;
+    let (j0_fit, j0_held) = (p.objective(&fit, &base)?, p.objective(&held, &base)?);
+    let mut results = Vec::new();
+    for e in &lib {
+        results.push(CandidateResult {
+            effect: e.name.into(),
+            param_names: e
+                .params
+                .iter()
+                .map(|q| {
+                    if q.unit.is_empty() {
+                        q.name.to_string()
+                    } else {
+                        format!("{} ({})", q.name, q.unit)
+                    }
+                })
+                .collect(),
+            screening_share: screen(&p, &fit, e, &r0)?,
+            calibrated: false,
+            params: e.base(),
+            std_error: vec![0.0; e.params.len()],
+            fit_share: 0.0,
+            held_out_share: 0.0,
+            trajectory: Vec::new(),
+        });
+    }
+    let mut order: Vec<usize> = (0..results.len()).collect();
+    order.sort_by(|&a, &b| {
+        results[b]
+            .screening_share
+            .total_cmp(&results[a].screening_share)
+            .then(a.cmp(&b))
+    });
+    for &ci in order.iter().take(opts.leaders) {
+        let e = lib[ci];
+        let (u, jfit, traj) = calibrate(&p, &fit, e)?;
+        let v = values_at(e, &u);
+        let jh = p.objective(&held, &e.augment(&v))?;
+        let share = |j: f64, j0: f64| {
+            if j0 > 0.0 {
+                1.0 - (j * j) / (j0 * j0)
+            } else {
+                0.0
+            }
+        };
+        let res = &mut results[ci];
+        res.calibrated = true;
+        res.fit_share = share(jfit, j0_fit);
+        res.held_out_share = share(jh, j0_held);
+        res.std_error = std_errors(&p, &fit, e, &u)?;
+        res.params = v;
+        res.trajectory = traj;
+    }
+    results.sort_by(|a, b| {
+        b.calibrated
+            .cmp(&a.calibrated)
+            .then(b.held_out_share.total_cmp(&a.held_out_share))
+            .then(b.screening_share.total_cmp(&a.screening_share))
+            .then(a.effect.cmp(&b.effect))
+    });
+    let winner = results
+        .first()
+        .filter(|r| r.calibrated && r.held_out_share >= opts.unexplained_below)
+        .map(|r| r.effect.clone());
+    let win_aug = winner
+        .as_ref()
+        .and_then(|w| effects::effect(w).map(|e| e.augment(&results[0].params)));
+    let spec = model.sensor();
+    let mut cases = Vec::new();
+    for &i in &measured_ids {
+        let Some(t) = &p.targets[i] else { continue };
+        let ob = model.predict(i, &base)?;
+        let ow = win_aug.as_ref().map(|a| model.predict(i, a)).transpose()?;
+        let mut metrics = Vec::new();
+        for (kname, s) in &t.scalars {
+            metrics.push((
+                kname.clone(),
+                *s,
+                ob.scalars.get(kname).copied().unwrap_or(0.0),
+                ow.as_ref()
+                    .map(|o| o.scalars.get(kname).copied().unwrap_or(0.0)),
+            ));
+        }
+        let (regions, residual_map) = match &t.map {
+            Some(m) => (
+                where_analysis(spec, m, &ob.map, model.landmarks(i)),
+                m.iter().zip(&ob.map).map(|(a, b)| a - b).collect(),
+            ),
+            None => (Vec::new(), Vec::new()),
+        };
+        cases.push(CaseGap {
+            case: names[i].clone(),
+            held_out: held.contains(&i),
+            metrics,
+            regions,
+            objective: (
+                sq(&residual(&ob, t)).sqrt(),
+                ow.as_ref().map(|o| sq(&residual(o, t)).sqrt()),
+            ),
+            residual_map,
+        });
+    }
+    Ok(Diagnosis {
+        fit_cases: fit.iter().map(|&i| names[i].clone()).collect(),
+        held_out_cases: held.iter().map(|&i| names[i].clone()).collect(),
+        base_objective: (j0_fit, j0_held),
+        candidates: results,
+        winner,
+        unexplained_below: opts.unexplained_below,
+        cases,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+fn metric_display(name: &str, v: f64) -> String {
+    let dim = crate::measure::metric(name).map_or(crate::study::units::Dimension::NONE, |m| m.dim);
+    crate::study::units::format_si(v, dim)
+}
+
+impl Diagnosis {
+    /// The report as text: where, which, how far.
+    pub fn to_text(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "gap (objective J, RMS of normalised map and scalar residuals): fit {:.4}, held-out {:.4}",
+            self.base_objective.0, self.base_objective.1
+        );
+        let _ = writeln!(s, "fit cases: {}", self.fit_cases.join(", "));
+        let _ = writeln!(s, "held-out cases: {}", self.held_out_cases.join(", "));
+        let _ = writeln!(
+            s,
+            "\nWHERE (share of the contact-area gap / of the squared map residual)"
+        );
+        for c in &self.cases {
+            let area = c
+                .metrics
+                .iter()
+                .find(|m| m.0 == "sensor_contact_area")
+                .map(|m| {
+                    format!(
+                        ", area measured {} vs model {}",
+                        metric_display(&m.0, m.1),
+                        metric_display(&m.0, m.2)
+                    )
+                })
+                .unwrap_or_default();
+            let _ = writeln!(
+                s,
+                "  {}{}{}",
+                c.case,
+                if c.held_out { " (held out)" } else { "" },
+                area
+            );
+            let parts: Vec<String> = c
+                .regions
+                .iter()
+                .map(|r| {
+                    format!(
+                        "{} {:+.0}%/{:.0}%",
+                        r.region,
+                        100.0 * r.area_share,
+                        100.0 * r.residual_share
+                    )
+                })
+                .collect();
+            let _ = writeln!(s, "    {}", parts.join("  "));
+        }
+        let _ = writeln!(
+            s,
+            "\nWHICH (screened by linearised sensitivity; leaders calibrated on the fit cases)"
+        );
+        let _ = writeln!(
+            s,
+            "  {:<26} {:>9} {:>9} {:>9}  parameters ± GN std. error",
+            "effect", "screen", "fit", "held-out"
+        );
+        for r in &self.candidates {
+            let params = if r.calibrated {
+                r.param_names
+                    .iter()
+                    .zip(r.params.iter().zip(&r.std_error))
+                    .map(|(n, (v, e))| format!("{n} = {v:.4} ± {e:.2e}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            } else {
+                "(not calibrated)".into()
+            };
+            let pct = |x: f64, on: bool| {
+                if on {
+                    format!("{:.1}%", 100.0 * x)
+                } else {
+                    "—".into()
+                }
+            };
+            let _ = writeln!(
+                s,
+                "  {:<26} {:>9} {:>9} {:>9}  {}",
+                r.effect,
+                pct(r.screening_share, true),
+                pct(r.fit_share, r.calibrated),
+                pct(r.held_out_share, r.calibrated),
+                params
+            );
+        }
+        match &self.winner {
+            Some(w) => {
+                let r = &self.candidates[0];
+                let _ = writeln!(
+                    s,
+                    "\nverdict: {w} explains {:.1}% of the held-out gap (fit {:.1}%)",
+                    100.0 * r.held_out_share,
+                    100.0 * r.fit_share
+                );
+                let runners: Vec<String> = self.candidates[1..]
+                    .iter()
+                    .filter(|c| c.calibrated)
+                    .map(|c| format!("{} {:.1}%", c.effect, 100.0 * c.held_out_share))
+                    .collect();
+                let _ = writeln!(s, "runners-up: {}", runners.join(", "));
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "\nverdict: unexplained (no candidate explains ≥ {:.0}% of the held-out gap)",
+                    100.0 * self.unexplained_below
+                );
+            }
+        }
+        let _ = writeln!(s, "\nHOW FAR (measured / base model / with the winner)");
+        for c in &self.cases {
+            let _ = writeln!(
+                s,
+                "  {}{}: J {:.4} -> {}",
+                c.case,
+                if c.held_out { " (held out)" } else { "" },
+                c.objective.0,
+                c.objective.1.map_or("—".into(), |j| format!("{j:.4}"))
+            );
+            for (k, m, b, w) in &c.metrics {
+                let rel = |x: f64| {
+                    if *m != 0.0 {
+                        format!("{:+.1}%", 100.0 * (x - m) / m.abs())
+                    } else {
+                        String::new()
+                    }
+                };
+                let _ = writeln!(
+                    s,
+                    "    {:<28} {:>12} {:>12} ({}) {}",
+                    k,
+                    metric_display(k, *m),
+                    metric_display(k, *b),
+                    rel(*b),
+                    w.map_or("—".into(), |w| format!(
+                        "{} ({})",
+                        metric_display(k, w),
+                        rel(w)
+                    ))
+                );
+            }
+        }
+        s
+    }
+}
+
+/// The knee forward model of a checked study (every case must be a
+/// `synthetic_knee` case).
+pub fn knee_model_of_study(
+    study: &crate::study::Study,
+    opts: crate::dea::knee::KneeDeaOptions,
+) -> Result<forward::KneeDeaForward, DiagnosisError> {
+    let mut cases = Vec::new();
+    for c in crate::study::expand(study) {
+        if c.specimen.kind != "synthetic_knee" {
+            return Err(DiagnosisError::Input(format!(
+                "case `{}`: the diagnosis needs synthetic_knee cases (got `{}`)",
+                c.name, c.specimen.kind
+            )));
+        }
+        let r = crate::runner::knee::knee_recipe(&c)
+            .map_err(|e| DiagnosisError::Input(format!("case `{}`: {e}", c.name)))?;
+        cases.push((c.name.clone(), r));
+    }
+    forward::KneeDeaForward::new(cases, opts, 6)
+}
+
+/// Write one PNG per case into `dir`: measured map, base model, |residual|
+/// and (with a winner) the model with the winning effect, in MPa, one
+/// colour scale (sensel grid drawn in the sensor frame, mm).
+pub fn write_maps(
+    d: &Diagnosis,
+    measured: &Measured,
+    model: &dyn ForwardModel,
+    dir: &std::path::Path,
+) -> Result<(), DiagnosisError> {
+    use crate::report::figures::{MapFigure, grid_panel, render_maps};
+    std::fs::create_dir_all(dir)
+        .map_err(|e| DiagnosisError::Input(format!("cannot create {}: {e}", dir.display())))?;
+    let spec = model.sensor();
+    let win = d
+        .winner
+        .as_ref()
+        .and_then(|w| effects::effect(w).map(|e| e.augment(&d.candidates[0].params)));
+    let names = model.case_names();
+    for c in &d.cases {
+        let Some(i) = names.iter().position(|n| *n == c.case) else {
+            continue;
+        };
+        let Some(m) = measured.cases.get(&c.case).and_then(|m| m.map.as_ref()) else {
+            continue;
+        };
+        let base = model.predict(i, &Augment::default())?;
+        let mut panels = vec![
+            ("measured", m.values.clone()),
+            ("model", base.map.clone()),
+            (
+                "|measured - model|",
+                m.values
+                    .iter()
+                    .zip(&base.map)
+                    .map(|(a, b)| (a - b).abs())
+                    .collect(),
+            ),
+        ];
+        if let Some(a) = &win {
+            panels.push(("model + winner", model.predict(i, a)?.map));
+        }
+        let fig = MapFigure {
+            rows: vec![c.case.clone()],
+            cols: panels.iter().map(|p| p.0.to_string()).collect(),
+            panels: panels
+                .iter()
+                .map(|(t, v)| {
+                    Some(
+                        grid_panel(t, spec.rows, spec.cols, spec.pitch * 1e3, v, [0.0, 0.0])
+                            .scaled(1e-6),
+                    )
+                })
+                .collect(),
+            unit: "MPa".into(),
+            vmax: None,
+            title: format!("diagnosis: {}", c.case),
+        };
+        let file = dir.join(format!("{}.png", c.case.replace(['/', ' ', '='], "_")));
+        render_maps(&fig, &file)
+            .map_err(|e| DiagnosisError::Input(format!("{}: {e}", file.display())))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,148 @@
+//! The diagnosis on planted cases: it must find the planted effect, say
+//! "unexplained" for noise only, and the blind test must score on a small
+//! set of blind cases.
+
+use arthro::dea::knee::KneeDeaOptions;
+use arthro::diagnosis::blindtest::{BlindOptions, Truth, blindtest, synthesize};
+use arthro::diagnosis::forward::KneeDeaForward;
+use arthro::diagnosis::measured::read_measured;
+use arthro::diagnosis::{DiagnosisOptions, diagnose};
+use arthro::runner::knee::{KneeRecipe, knee_recipe};
+
+const STUDY: &str = r#"
+study small_knee { title = "two variants of the synthetic knee" }
+material cartilage = neo_hookean { G = 1.37 MPa, K = 16.67 MPa }
+specimen knee = synthetic_knee { seed = 1, cartilage = cartilage, bone_k = 100.5 MPa }
+variant intact = intact
+variant graft  = graft { condyle = medial, offset = 6.5 mm, depth = 10 mm, length = 10 mm, bvtv = 0.646 }
+load flex0  = axial { force = 500 N }
+load flex10 = axial { force = 500 N, flexion = 10 deg }
+load flex30 = axial { force = 500 N, flexion = 30 deg }
+solver { method = fe, pressure_threshold = 0.1 MPa }
+output contact_area
+"#;
+
+fn cases() -> Vec<(String, KneeRecipe)> {
+    let s = arthro::study::check_source(STUDY).expect("study checks");
+    arthro::study::expand(&s)
+        .iter()
+        .map(|c| (c.name.clone(), knee_recipe(c).unwrap()))
+        .collect()
+}
+
+fn model(c: &[(String, KneeRecipe)]) -> KneeDeaForward {
+    KneeDeaForward::new(c.to_vec(), KneeDeaOptions::default(), 6).unwrap()
+}
+
+#[test]
+fn finds_a_planted_cartilage_modulus_and_rejects_noise() {
+    let c = cases();
+    assert_eq!(c.len(), 6);
+    let m = model(&c);
+    let dir = tempfile::tempdir().unwrap();
+    let planted = Truth::Library {
+        effect: "cartilage_modulus_scale".into(),
+        params: vec![2.0],
+    };
+    let data = synthesize(&c, &planted, (0.03, 0.01e6, 7), 0.25).unwrap();
+    let f = dir.path().join("planted.json");
+    std::fs::write(&f, data.to_json()).unwrap();
+    let d = diagnose(
+        &m,
+        &read_measured(&f).unwrap(),
+        &DiagnosisOptions::default(),
+    )
+    .unwrap();
+    eprintln!("{}", d.to_text());
+    assert_eq!(d.winner.as_deref(), Some("cartilage_modulus_scale"));
+    let w = &d.candidates[0];
+    assert!((w.params[0] - 2.0).abs() < 0.2, "fitted {}", w.params[0]);
+    assert!(w.held_out_share > 0.7, "explained {}", w.held_out_share);
+    assert_eq!(d.held_out_cases, vec!["intact/flex10", "graft/flex10"]);
+    // noise only: unexplained
+    let null = synthesize(&c, &Truth::Null, (0.03, 0.01e6, 8), 0.25).unwrap();
+    let f = dir.path().join("null.json");
+    std::fs::write(&f, null.to_json()).unwrap();
+    let d = diagnose(
+        &m,
+        &read_measured(&f).unwrap(),
+        &DiagnosisOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(d.winner, None, "{}", d.to_text());
+}
+
+#[test]
+fn where_localises_the_sensor_area_gap_to_the_edge_ring() {
+    let c = cases();
+    let m = model(&c);
+    let planted = Truth::Library {
+        effect: "sensor_averaging".into(),
+        params: vec![1.0],
+    };
+    let data = synthesize(&c, &planted, (0.0, 0.0, 1), 0.25).unwrap();
+    let opts = DiagnosisOptions {
+        only: vec![
+            "sensor_averaging".into(),
+            "cartilage_modulus_scale".into(),
+            "sensor_threshold".into(),
+        ],
+        ..DiagnosisOptions::default()
+    };
+    let d = diagnose(&m, &data, &opts).unwrap();
+    assert_eq!(
+        d.winner.as_deref(),
+        Some("sensor_averaging"),
+        "{}",
+        d.to_text()
+    );
+    for case in &d.cases {
+        let ring = case
+            .regions
+            .iter()
+            .find(|r| r.region == "edge_ring")
+            .unwrap();
+        assert!(
+            ring.area_share > 0.9,
+            "{}: edge ring share {}",
+            case.case,
+            ring.area_share
+        );
+        let area = case
+            .metrics
+            .iter()
+            .find(|x| x.0 == "sensor_contact_area")
+            .unwrap();
+        assert!(area.1 > area.2, "sensor area above the model's");
+        let after = area.3.unwrap();
+        assert!(
+            (after - area.1).abs() / area.1 < 0.05,
+            "{}: {after} vs {}",
+            case.case,
+            area.1
+        );
+    }
+}
+
+#[test]
+fn small_blind_test_scores_and_reveals_only_afterwards() {
+    let c = cases();
+    let m = model(&c);
+    let dir = tempfile::tempdir().unwrap();
+    let opts = BlindOptions {
+        cases: 4,
+        seed: 3,
+        truth_spacing: 0.25,
+        ..BlindOptions::default()
+    };
+    let r = blindtest(&c, &m, dir.path(), &opts, &|_| {}).unwrap();
+    eprintln!("{}", r.to_text());
+    assert_eq!(r.outcomes.len(), 4);
+    assert!(dir.path().join("truth.json").exists());
+    // the measurement files carry no labels
+    let text = std::fs::read_to_string(dir.path().join("blind_000.json")).unwrap();
+    assert!(!text.contains("effect") && !text.contains("truth"));
+    assert!(r.in_library > 0);
+    assert!(r.top1 >= 0.75, "top-1 {}", r.top1);
+    assert!(r.false_attribution <= 0.5);
+}
