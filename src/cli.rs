@@ -85,6 +85,28 @@ pub enum Command {
         #[arg(long, value_delimiter = ',')]
         only: Vec<String>,
     },
+    /// Write synthetic measurements of a knee study with one planted effect
+    /// (the blind test's truth generator), e.g. to try `diagnose`.
+    Synthesize {
+        /// The study file (synthetic_knee cases).
+        file: PathBuf,
+        /// The planted effect (a library name, `modulus_gradient_ap`,
+        /// `surface_wave`, or `none`).
+        #[arg(long, default_value = "none")]
+        effect: String,
+        /// Its parameter values in display units (comma-separated).
+        #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+        params: Vec<f64>,
+        /// Relative and absolute (MPa) sensel noise.
+        #[arg(long, value_delimiter = ',', default_values_t = [0.03, 0.01])]
+        noise: Vec<f64>,
+        /// Noise seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output JSON data set.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Blind test of the diagnosis on synthetic measurements with hidden effects.
     Blindtest {
         /// The study file (synthetic_knee cases).
@@ -181,6 +203,14 @@ fn dispatch(cli: Cli) -> Result<ExitCode, String> {
             png,
             only,
         } => diagnose(&file, &measured, json.as_deref(), png.as_deref(), only),
+        Command::Synthesize {
+            file,
+            effect,
+            params,
+            noise,
+            seed,
+            out,
+        } => synthesize(&file, &effect, params, &noise, seed, &out),
         Command::Blindtest {
             file,
             cases,
@@ -677,5 +707,70 @@ fn blindtest(
         let text = serde_json::to_string_pretty(&report).map_err(|e| format!("error: {e}"))?;
         std::fs::write(j, text).map_err(|e| format!("error: cannot write {}: {e}", j.display()))?;
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn synthesize(
+    file: &Path,
+    effect: &str,
+    params: Vec<f64>,
+    noise: &[f64],
+    seed: u64,
+    out: &Path,
+) -> Result<ExitCode, String> {
+    use crate::diagnosis::blindtest::{Truth, synthesize};
+    use crate::diagnosis::effects;
+    let (_, s) = load(file)?;
+    let truth = match effect {
+        "none" => Truth::Null,
+        "modulus_gradient_ap" | "surface_wave" => Truth::OutOfLibrary {
+            effect: effect.into(),
+            value: *params
+                .first()
+                .ok_or_else(|| format!("error: `{effect}` needs one value in --params"))?,
+        },
+        name => {
+            let e = effects::effect(name).ok_or_else(|| {
+                let hint = crate::language::diagnostic::did_you_mean(
+                    name,
+                    effects::LIBRARY.iter().map(|e| e.name),
+                )
+                .unwrap_or_default();
+                format!("error: unknown effect `{name}` {hint}")
+            })?;
+            if params.len() != e.params.len() {
+                return Err(format!(
+                    "error: `{name}` takes {} value(s) in --params ({})",
+                    e.params.len(),
+                    e.params
+                        .iter()
+                        .map(|p| format!("{} {}", p.name, p.unit))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ));
+            }
+            for (p, v) in e.params.iter().zip(&params) {
+                if !(v.is_finite() && *v >= p.lo && *v <= p.hi) {
+                    return Err(format!(
+                        "error: `{name}` {} = {v} is outside [{}, {}] {}",
+                        p.name, p.lo, p.hi, p.unit
+                    ));
+                }
+            }
+            Truth::Library {
+                effect: name.into(),
+                params,
+            }
+        }
+    };
+    let (rel, abs) = match noise {
+        [r, a] if r.is_finite() && a.is_finite() && *r >= 0.0 && *a >= 0.0 => (*r, a * 1e6),
+        _ => return Err("error: --noise takes two values ≥ 0: relative, absolute (MPa)".into()),
+    };
+    let m = synthesize(&knee_cases(&s)?, &truth, (rel, abs, seed), 0.2)
+        .map_err(|e| format!("error: {e}"))?;
+    std::fs::write(out, m.to_json())
+        .map_err(|e| format!("error: cannot write {}: {e}", out.display()))?;
+    println!("wrote {} ({} cases)", out.display(), m.cases.len());
     Ok(ExitCode::SUCCESS)
 }

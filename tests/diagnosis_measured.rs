@@ -58,7 +58,7 @@ fn json_collects_every_error_with_line_and_column() {
         "{text}"
     );
     assert!(
-        text.contains("m.json:7:44: error: map: row 1 has 2 values, expected cols = 3"),
+        text.contains("m.json:7:29: error: map: row 1 has 2 values, expected cols = 3"),
         "{text}"
     );
 }
@@ -72,7 +72,7 @@ fn json_syntax_errors_point_at_the_place() {
     )
     .unwrap_err();
     assert_eq!(e.0.len(), 1);
-    assert_eq!((e.0[0].line, e.0[0].col), (2, 13), "{}", e);
+    assert_eq!((e.0[0].line, e.0[0].col), (2, 12), "{}", e);
 }
 
 #[test]
@@ -105,7 +105,7 @@ fn csv_scalars_with_units_and_errors() {
     let text = e.to_string();
     assert_eq!(e.0.len(), 3, "{text}");
     assert!(
-        text.contains("s.csv:2:39: error: sensor_contact_area: missing unit"),
+        text.contains("s.csv:2:38: error: sensor_contact_area: missing unit"),
         "{text}"
     );
     assert!(

@@ -12,7 +12,8 @@
 //! truth model is the knee DEA at a finer grid (0.2 mm vs 0.3 mm), sampled
 //! at the exact flexion (the diagnosis interpolates flexion offsets on a
 //! 0.5° grid), read with 12 × 12 sub-samples per sensel (the diagnosis
-//! uses 6 × 6), plus seeded sensel noise (3 % relative and 0.01 MPa
+//! uses 6 × 6; a full-sensel average without misregistration uses the
+//! exact area average of [`crate::measure::sensor::sense`]), plus seeded sensel noise (3 % relative and 0.01 MPa
 //! absolute, before saturation and threshold). Only the measurement files
 //! cross to the diagnosis; the labels are written after every diagnosis.
 //!
@@ -237,7 +238,22 @@ pub fn synthesize(
             .sensor
             .clone()
             .unwrap_or_else(|| default_sensor(&recipe.knee));
-        let mut raw = raw_readings(&sol, &spec, &a.sensor, 12);
+        let exact =
+            a.sensor.averaging >= 1.0 && a.sensor.shift == [0.0; 2] && a.sensor.rotation == 0.0;
+        let mut raw = if exact {
+            // the exact partial-sensel area average of the sensor model
+            let bare = crate::measure::sensor::SensorSpec {
+                threshold: 0.0,
+                saturation: None,
+                noise: None,
+                ..spec.clone()
+            };
+            crate::measure::sensor::sense(&bare, &sol.field)
+                .map_err(|e| DiagnosisError::Model(format!("truth {name}: {e}")))?
+                .values
+        } else {
+            raw_readings(&sol, &spec, &a.sensor, 12)
+        };
         let mut rng = SplitMix64::new(noise.2 ^ (k as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F));
         for v in raw.iter_mut() {
             let (n1, n2) = (rng.next_normal(), rng.next_normal());

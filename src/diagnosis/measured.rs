@@ -207,7 +207,7 @@ impl Ctx<'_> {
                 self.err(
                     at,
                     format!(
-                        "{what}: unit `{unit}` is a {}, expected a {}",
+                        "{what}: unit `{unit}` is {}, expected {}",
                         d.name(),
                         dim.name()
                     ),
@@ -288,10 +288,8 @@ pub fn parse_json(file: &str, src: &str, dir: &Path) -> Result<Measured, Measure
         file: file.to_string(),
         cases: BTreeMap::new(),
     };
-    let mut cursor = cases_at;
     for (name, body) in cases {
-        let at = find_key(src, cursor, name);
-        cursor = at;
+        let at = find_key(src, cases_at, name);
         let mut case = MeasuredCase {
             at: line_col(src, at),
             ..MeasuredCase::default()
@@ -360,10 +358,16 @@ pub fn parse_json(file: &str, src: &str, dir: &Path) -> Result<Measured, Measure
         }
         out.cases.insert(name.clone(), case);
     }
-    if cx.errors.is_empty() {
+    finish(out, cx.errors)
+}
+
+/// The data set, or every error in file order.
+fn finish(out: Measured, mut errors: Vec<MeasuredError>) -> Result<Measured, MeasuredErrors> {
+    if errors.is_empty() {
         Ok(out)
     } else {
-        Err(MeasuredErrors(cx.errors))
+        errors.sort_by_key(|e| (e.line, e.col));
+        Err(MeasuredErrors(errors))
     }
 }
 
@@ -661,11 +665,7 @@ pub fn parse_csv(file: &str, src: &str) -> Result<Measured, MeasuredErrors> {
             );
         }
     }
-    if cx.errors.is_empty() {
-        Ok(out)
-    } else {
-        Err(MeasuredErrors(cx.errors))
-    }
+    finish(out, cx.errors)
 }
 
 impl Measured {
@@ -718,6 +718,7 @@ impl Measured {
         if errors.is_empty() {
             Ok(())
         } else {
+            errors.sort_by_key(|e| (e.line, e.col));
             Err(MeasuredErrors(errors))
         }
     }

@@ -64,16 +64,22 @@ pub struct DiagnosisOptions {
     pub unexplained_below: f64,
     /// Restrict the library to these effects (empty: all).
     pub only: Vec<String>,
+    /// A winner must also leave held-out map residuals that look like
+    /// noise: their neighbour correlation ([`residual_correlation`]) at most
+    /// this.
+    pub max_residual_correlation: f64,
 }
 
 impl Default for DiagnosisOptions {
-    /// Every third case held out, 4 leaders, unexplained below 50 %.
+    /// Every third case held out, 4 leaders, unexplained below 50 % or
+    /// when the winner leaves spatially correlated residuals (> 0.3).
     fn default() -> Self {
         Self {
             held_out_every: 3,
             leaders: 4,
             unexplained_below: 0.5,
             only: Vec::new(),
+            max_residual_correlation: 0.3,
         }
     }
 }
@@ -85,6 +91,87 @@ struct Target {
     scalars: Vec<(String, f64)>,
     p_ref: f64,
     n_ref: f64,
+    /// Estimated noise part of this case's `J²` (see [`noise_floor`]).
+    noise: f64,
+}
+
+/// Neighbour correlation of a residual map `d` (row-major `rows × cols`):
+/// `Σ d_k d_k' / Σ d_k²` over horizontally and vertically adjacent pairs
+/// `(k, k')` of sensels active in the measured or predicted map — about 0
+/// for white noise, large for a systematic miss (a shifted edge, a wrong
+/// load share).
+pub fn residual_correlation(d: &[f64], active: &[bool], rows: usize, cols: usize) -> (f64, f64) {
+    let (mut num, mut den) = (0.0, 0.0);
+    for r in 0..rows {
+        for c in 0..cols {
+            let k = r * cols + c;
+            if !active[k] {
+                continue;
+            }
+            den += d[k] * d[k];
+            if c + 1 < cols && active[k + 1] {
+                num += d[k] * d[k + 1];
+            }
+            if r + 1 < rows && active[k + cols] {
+                num += d[k] * d[k + cols];
+            }
+        }
+    }
+    (num, den)
+}
+
+fn held_correlation(p: &Problem<'_>, held: &[usize], a: &Augment) -> Result<f64, DiagnosisError> {
+    let spec = p.model.sensor();
+    let obs: Vec<Observation> = held
+        .par_iter()
+        .map(|&i| p.model.predict(i, a))
+        .collect::<Result<_, _>>()?;
+    let (mut num, mut den) = (0.0, 0.0);
+    for (&i, o) in held.iter().zip(&obs) {
+        let Some(m) = p.targets[i].as_ref().and_then(|t| t.map.as_ref()) else {
+            continue;
+        };
+        let d: Vec<f64> = o.map.iter().zip(m).map(|(x, y)| x - y).collect();
+        let act: Vec<bool> = o
+            .map
+            .iter()
+            .zip(m)
+            .map(|(x, y)| *x > 0.0 || *y > 0.0)
+            .collect();
+        let (n, dd) = residual_correlation(&d, &act, spec.rows, spec.cols);
+        num += n;
+        den += dd;
+    }
+    // each sensel has up to two forward pairs: normalise to a correlation
+    Ok(if den > 0.0 { num / (2.0 * den) } else { 0.0 })
+}
+
+/// Estimate the measurement-noise part of a case's squared gap from the
+/// measured map alone: on sensels whose four neighbours are also active,
+/// the discrete Laplacian `4m − Σ neighbours` of white noise of variance
+/// σ² has variance 20σ², and the contact pressure itself is smooth on the
+/// sensel scale; so `σ² ≈ mean(L²)/20` and the map part of `J²` due to
+/// noise is `σ²/p̄²`. Smooth-signal curvature inflates the estimate a
+/// little (conservative: it makes "consistent with noise" easier).
+pub fn noise_floor(map: &[f64], rows: usize, cols: usize, p_ref: f64) -> f64 {
+    let mut sum = 0.0;
+    let mut n = 0usize;
+    for r in 1..rows.saturating_sub(1) {
+        for c in 1..cols.saturating_sub(1) {
+            let k = r * cols + c;
+            let nb = [k - 1, k + 1, k - cols, k + cols];
+            if map[k] > 0.0 && nb.iter().all(|&q| map[q] > 0.0) {
+                let l = 4.0 * map[k] - nb.iter().map(|&q| map[q]).sum::<f64>();
+                sum += l * l;
+                n += 1;
+            }
+        }
+    }
+    if n == 0 || p_ref <= 0.0 {
+        0.0
+    } else {
+        sum / n as f64 / 20.0 / (p_ref * p_ref)
+    }
 }
 
 /// Residual vector of one case (module docs).
@@ -184,6 +271,15 @@ pub struct Diagnosis {
     pub winner: Option<String>,
     /// Threshold used for "unexplained".
     pub unexplained_below: f64,
+    /// Residual-correlation limit used for "unexplained".
+    pub max_residual_correlation: f64,
+    /// Neighbour correlation of the held-out map residuals before and after
+    /// the best candidate.
+    pub residual_correlation: (f64, f64),
+    /// Estimated noise floor `J_noise` of the held-out cases.
+    pub held_out_noise: f64,
+    /// Winner's held-out gap after the fit, `J*`.
+    pub held_out_after: Option<f64>,
     /// Where and how far, per case.
     pub cases: Vec<CaseGap>,
     /// Wall time, s (not part of any comparison).
@@ -254,24 +350,45 @@ fn normal(cols: &[Vec<f64>], r: &[f64]) -> ([[f64; 2]; 2], [f64; 2]) {
     (a, b)
 }
 
+/// Linearised explained share of one effect on the fit cases: secant
+/// sensitivities from the base values with steps of ±¼, ±½ and ±¾ of the
+/// (unit) range, each parameter's step chosen by the best one-parameter
+/// prediction (an effect whose base value sits at a bound, or acts only
+/// beyond a threshold, needs the longer steps), then a Gauss–Newton step
+/// clamped to the bounds.
 fn screen(p: &Problem<'_>, fit: &[usize], e: &Effect, r0: &[f64]) -> Result<f64, DiagnosisError> {
     let u0: Vec<f64> = e.params.iter().map(|q| q.to_unit(q.base)).collect();
+    let base = sq(r0);
+    if base <= 0.0 {
+        return Ok(0.0);
+    }
     let mut cols = Vec::new();
-    let mut steps = Vec::new();
     for j in 0..e.params.len() {
-        let step = if u0[j] + 0.25 <= 1.0 { 0.25 } else { -0.25 };
-        let mut u = u0.clone();
-        u[j] += step;
-        let r = p.stacked(fit, &e.augment(&values_at(e, &u)))?;
-        cols.push(
-            r.iter()
-                .zip(r0)
-                .map(|(a, b)| (a - b) / step)
-                .collect::<Vec<_>>(),
-        );
-        steps.push(step);
+        let mut best: Option<(f64, Vec<f64>)> = None;
+        for step in [0.25, -0.25, 0.5, -0.5, 0.75, -0.75] {
+            if !(0.0..=1.0).contains(&(u0[j] + step)) {
+                continue;
+            }
+            let mut u = u0.clone();
+            u[j] += step;
+            let r = p.stacked(fit, &e.augment(&values_at(e, &u)))?;
+            let col: Vec<f64> = r.iter().zip(r0).map(|(a, b)| (a - b) / step).collect();
+            let (a, b) = normal(std::slice::from_ref(&col), r0);
+            let d = solve_small(&a, &b, 1).map_or(0.0, |d| (u0[j] + d[0]).clamp(0.0, 1.0) - u0[j]);
+            let lin: Vec<f64> = r0.iter().zip(&col).map(|(x, c)| x + c * d).collect();
+            let share = 1.0 - sq(&lin) / base;
+            if best.as_ref().is_none_or(|b| share > b.0) {
+                best = Some((share, col));
+            }
+        }
+        if let Some((_, col)) = best {
+            cols.push(col);
+        }
     }
     let n = cols.len();
+    if n == 0 {
+        return Ok(0.0);
+    }
     let (a, b) = normal(&cols, r0);
     let Some(d) = solve_small(&a, &b, n) else {
         return Ok(0.0);
@@ -282,12 +399,7 @@ fn screen(p: &Problem<'_>, fit: &[usize], e: &Effect, r0: &[f64]) -> Result<f64,
     let lin: Vec<f64> = (0..r0.len())
         .map(|k| r0[k] + (0..n).map(|j| cols[j][k] * d[j]).sum::<f64>())
         .collect();
-    let base = sq(r0);
-    Ok(if base > 0.0 {
-        1.0 - sq(&lin) / base
-    } else {
-        0.0
-    })
+    Ok(1.0 - sq(&lin) / base)
 }
 
 type Calibrated = (Vec<f64>, f64, Vec<TrajectoryPoint>);
@@ -467,6 +579,10 @@ fn targets(
             scalars,
             p_ref,
             n_ref: active.len().max(1) as f64,
+            noise: c
+                .map
+                .as_ref()
+                .map_or(0.0, |m| noise_floor(&m.values, m.rows, m.cols, p_ref)),
         }));
     }
     if out.iter().all(Option::is_none) {
@@ -668,9 +784,32 @@ pub fn diagnose(
             .then(b.screening_share.total_cmp(&a.screening_share))
             .then(a.effect.cmp(&b.effect))
     });
+    let noise_held = (held
+        .iter()
+        .filter_map(|&i| p.targets[i].as_ref().map(|t| t.noise))
+        .sum::<f64>()
+        / held.len() as f64)
+        .sqrt();
+    let after = results
+        .first()
+        .filter(|r| r.calibrated)
+        .map(|r| j0_held * (1.0 - r.held_out_share).max(0.0).sqrt());
+    let correlation = match results.first().filter(|r| r.calibrated) {
+        Some(r) => {
+            let e = effects::effect(&r.effect)
+                .ok_or_else(|| DiagnosisError::Input(format!("no effect `{}`", r.effect)))?;
+            held_correlation(&p, &held, &e.augment(&r.params))?
+        }
+        None => f64::NAN,
+    };
+    let base_correlation = held_correlation(&p, &held, &base)?;
     let winner = results
         .first()
-        .filter(|r| r.calibrated && r.held_out_share >= opts.unexplained_below)
+        .filter(|r| {
+            r.calibrated
+                && r.held_out_share >= opts.unexplained_below
+                && correlation <= opts.max_residual_correlation
+        })
         .map(|r| r.effect.clone());
     let win_aug = winner
         .as_ref()
@@ -717,6 +856,10 @@ pub fn diagnose(
         candidates: results,
         winner,
         unexplained_below: opts.unexplained_below,
+        max_residual_correlation: opts.max_residual_correlation,
+        held_out_noise: noise_held,
+        residual_correlation: (base_correlation, correlation),
+        held_out_after: after,
         cases,
         seconds: started.elapsed().as_secs_f64(),
     })
@@ -735,6 +878,11 @@ impl Diagnosis {
             s,
             "gap (objective J, RMS of normalised map and scalar residuals): fit {:.4}, held-out {:.4}",
             self.base_objective.0, self.base_objective.1
+        );
+        let _ = writeln!(
+            s,
+            "noise floor of the held-out gap (from the maps' sensel-scale roughness, an overestimate): {:.4}; neighbour correlation of held-out residuals {:.2} (base) -> {:.2} (best candidate)",
+            self.held_out_noise, self.residual_correlation.0, self.residual_correlation.1
         );
         let _ = writeln!(s, "fit cases: {}", self.fit_cases.join(", "));
         let _ = writeln!(s, "held-out cases: {}", self.held_out_cases.join(", "));
@@ -832,8 +980,12 @@ impl Diagnosis {
             None => {
                 let _ = writeln!(
                     s,
-                    "\nverdict: unexplained (no candidate explains ≥ {:.0}% of the held-out gap)",
-                    100.0 * self.unexplained_below
+                    "\nverdict: unexplained (no candidate explains ≥ {:.0}% of the held-out gap leaving noise-like residuals, neighbour correlation ≤ {:.2}; the best leaves J = {}, correlation {:.2})",
+                    100.0 * self.unexplained_below,
+                    self.max_residual_correlation,
+                    self.held_out_after
+                        .map_or("—".into(), |a| format!("{a:.4}")),
+                    self.residual_correlation.1
                 );
             }
         }
