@@ -615,3 +615,44 @@ pub fn solve_foundation(
     let p = (0..n).map(|i| k[i] * (w - gap[i]).max(0.0)).collect();
     Ok((w, p))
 }
+
+/// The solve stage of a `synthetic_knee` case with `solver { method = dea }`:
+/// the knee DEA of the case's recipe with default options; metrics as the
+/// FE knee stage (no `newton_iterations`), payload as
+/// [`crate::runner::knee::KneePayload`].
+pub fn compute_knee_dea_stage(
+    recipe: &KneeRecipe,
+) -> Result<crate::runner::Product, crate::runner::StageError> {
+    let err = |e: String| crate::runner::StageError {
+        stage: crate::measure::Stage::Solve.name().to_string(),
+        message: e,
+    };
+    let opts = KneeDeaOptions::default();
+    let (sol, map) = compute_knee_dea(recipe, &opts).map_err(|e| err(e.to_string()))?;
+    let spec = recipe
+        .sensor
+        .clone()
+        .unwrap_or_else(|| crate::runner::knee::default_sensor(&recipe.knee));
+    let summary = serde_json::json!({
+        "method": "dea",
+        "model": "knee",
+        "flexion_deg": recipe.flexion_deg,
+        "holes": recipe.holes.len(),
+        "grid_spacing_mm": opts.spacing,
+        "bone_layer_mm": opts.bone_layer,
+        "approach_mm": sol.approach,
+        "sensor_rows": map.rows,
+        "sensor_cols": map.cols,
+    });
+    let payload = serde_json::to_vec(&crate::runner::knee::KneePayload {
+        tibial_pressure_field: sol.field.clone(),
+        sensor_spec: spec,
+        sensor_map: map,
+    })
+    .map_err(|e| err(e.to_string()))?;
+    Ok(crate::runner::Product {
+        summary,
+        metrics: sol.metrics,
+        payload,
+    })
+}

@@ -42,6 +42,13 @@ const KNEE_CODE: &[&str] = &[
     "src/runner/knee",
     "Cargo.lock",
 ];
+const KNEE_DEA_CODE: &[&str] = &[
+    "src/dea",
+    "src/geometry",
+    "src/measure",
+    "src/runner/knee",
+    "Cargo.lock",
+];
 
 /// Every source path that some stage's salt names (checked by a test: a
 /// misspelt path would silently never change its salt).
@@ -52,6 +59,7 @@ pub const CODE_PATHS: &[&[&str]] = &[
     DEA_CODE,
     HIP_FE_CODE,
     KNEE_CODE,
+    KNEE_DEA_CODE,
 ];
 
 /// The current salts of every stage (for `cache gc`); a stage has one per
@@ -67,6 +75,7 @@ pub fn salts() -> BTreeMap<&'static str, Vec<String>> {
                 salt(DEA_CODE),
                 salt(HIP_FE_CODE),
                 salt(KNEE_CODE),
+                salt(KNEE_DEA_CODE),
             ],
         ),
     ])
@@ -198,6 +207,9 @@ impl super::Pipeline for StandardPipeline {
         match case.specimen.kind.as_str() {
             // geometry, mesh and solve of a knee run in one stage
             "synthetic_knee" => vec![match super::knee::knee_recipe(case) {
+                Ok(r) if case.solver.text("method") == Some("dea") => {
+                    stage(Stage::Solve, json!({ "knee_dea": r }), KNEE_DEA_CODE)
+                }
                 Ok(r) => stage(Stage::Solve, to_value(&r), KNEE_CODE),
                 Err(reason) => StagePlan::NotComputable {
                     stage: Stage::Solve,
@@ -269,6 +281,11 @@ impl super::Pipeline for StandardPipeline {
                 let geometry: GeometryPayload = serde_json::from_slice(up)
                     .map_err(|e| fail(Stage::Mesh, format!("geometry payload: {e}")))?;
                 compute_mesh(&geometry, &recipe).map(|(p, _)| p)
+            }
+            (Stage::Solve, _) if stage.params.get("knee_dea").is_some() => {
+                let recipe = serde_json::from_value(stage.params["knee_dea"].clone())
+                    .map_err(|e| fail(Stage::Solve, format!("parameters: {e}")))?;
+                crate::dea::knee::compute_knee_dea_stage(&recipe)
             }
             (Stage::Solve, _) if stage.params.get("knee").is_some() => {
                 super::knee::compute_knee(&from_params(stage)?, progress)
