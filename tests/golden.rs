@@ -1,7 +1,10 @@
 //! Golden results of the bundled studies: every metric of every case,
 //! compared with `golden/<study>.json` within the tolerances stored in that
 //! file. Re-bless after an intended change with
-//! `ARTHRO_BLESS=1 cargo test --release --test golden` and review the diff.
+//! `ARTHRO_BLESS=1 cargo test --release --test golden` and review the diff
+//! (`ARTHRO_BLESS_CACHE=DIR` blesses from the cache of an `arthro run` of
+//! the same build instead of solving again; the check itself always
+//! solves from an empty cache).
 //!
 //! Tolerances: the geometry and mesh stages are deterministic, so on one
 //! platform they reproduce bit for bit; the relative tolerance of 1e-9 only
@@ -58,6 +61,14 @@ fn check_golden_with(
     let source = std::fs::read_to_string(root.join(study_file)).unwrap();
     let study = arthro::study::check_source(&source).unwrap();
     let cache = tempfile::tempdir().unwrap();
+    // blessing may reuse the cache of a `run` of the same build (its keys
+    // carry the code version, so only results of this code are found);
+    // checking always starts from an empty cache
+    let blessing = std::env::var("ARTHRO_BLESS").is_ok_and(|v| v == "1");
+    let cache_dir = match std::env::var("ARTHRO_BLESS_CACHE") {
+        Ok(dir) if blessing => std::path::PathBuf::from(dir),
+        _ => cache.path().to_path_buf(),
+    };
     let report = runner::run(
         &study,
         &StandardPipeline,
@@ -65,7 +76,7 @@ fn check_golden_with(
             jobs: 2,
             only: only.map(str::to_string),
             quiet: true,
-            cache_dir: cache.path().to_path_buf(),
+            cache_dir,
         },
     )
     .unwrap();
@@ -76,7 +87,7 @@ fn check_golden_with(
     let golden_path = root
         .join("golden")
         .join(format!("{}.json", golden_name.unwrap_or(&study.name)));
-    if std::env::var("ARTHRO_BLESS").is_ok_and(|v| v == "1") {
+    if blessing {
         let doc = json!({
             "study": study_file,
             "note": "Blessed with ARTHRO_BLESS=1 cargo test --release --test golden. Values in SI (m, m2, Pa, N).",
@@ -165,8 +176,8 @@ fn anderson2010_hip_golden() {
     );
 }
 
-/// The knee comparison at 0° flexion (intact, defect, flush graft and
-/// pin, low graft: 5 of the study's 15 cases, the whole study takes too
+/// The knee comparison at 0° flexion (intact, defect, graft 1.1 mm below
+/// flush, flush pin: 4 of the study's 12 cases, the whole study takes too
 /// long for CI), FE contact and film solved. Every metric is a solve
 /// metric: relative tolerance 1e-4 — Newton stops at a relative residual
 /// of 1e-6, so digits beyond that depend on the iteration path (platform

@@ -170,7 +170,7 @@ fn day2024_study_cases_plan_knee_recipes() {
     .unwrap();
     let study = arthro::study::check_source(&src).unwrap();
     let cases = arthro::study::expand(&study);
-    assert_eq!(cases.len(), 15);
+    assert_eq!(cases.len(), 12);
     for case in &cases {
         let r = arthro::runner::knee::knee_recipe(case)
             .unwrap_or_else(|e| panic!("{}: {e}", case.name));
@@ -193,7 +193,7 @@ fn day2024_study_cases_plan_knee_recipes() {
                 | arthro::geometry::knee::Fill::Pin { recess, .. } => recess,
                 arthro::geometry::knee::Fill::Empty => 0.0,
             };
-            let want = if case.variant.name == "graft_low" {
+            let want = if case.variant.name == "graft" {
                 1.1
             } else {
                 0.0

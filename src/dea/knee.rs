@@ -644,10 +644,17 @@ pub fn compute_knee_dea_stage(
         "sensor_rows": map.rows,
         "sensor_cols": map.cols,
     });
+    let hole_centres = sample_geometry(recipe, recipe.flexion_deg, &opts)
+        .map_err(|e| err(e.to_string()))?
+        .holes
+        .iter()
+        .map(|(c, _)| [c[0] * 1e-3, c[1] * 1e-3])
+        .collect();
     let payload = serde_json::to_vec(&crate::runner::knee::KneePayload {
         tibial_pressure_field: sol.field.clone(),
         sensor_spec: spec,
         sensor_map: map,
+        hole_centres,
     })
     .map_err(|e| err(e.to_string()))?;
     Ok(crate::runner::Product {

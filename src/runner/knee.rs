@@ -414,8 +414,18 @@ pub fn compute_knee(
     let extras: [&dyn Contribution; 2] = [&pair, &spring];
     let report = |it: &IterationReport| {
         progress(&format!(
-            "load {:.4}, Newton iteration {}, |R| = {:.2e}, |du| = {:.2e}, eta {:.2}",
-            it.load_factor, it.iteration, it.residual_norm, it.displacement_norm, it.line_search
+            "load {:.4}, Newton iteration {}, |R| = {:.2e}, |du| = {:.2e}, eta {:.2} \
+             (assembly {:.2} s, symbolic {:.2} s, numeric {:.2} s {:?}, solve {:.2} s)",
+            it.load_factor,
+            it.iteration,
+            it.residual_norm,
+            it.displacement_norm,
+            it.line_search,
+            it.t_assembly,
+            it.t_symbolic,
+            it.t_numeric,
+            it.factor,
+            it.t_solve
         ))
     };
     let sol =
