@@ -237,7 +237,7 @@ pub fn sample_geometry(
     let nx = ((x1 - x0) / h).ceil() as usize + 1;
     let ny = ((y1 - y0) / h).ceil() as usize + 1;
     let (s, c) = flexion_deg.to_radians().sin_cos();
-    let tz = pl.translation[2];
+    let (ty, tz) = (pl.translation[1], pl.translation[2]);
     let (t0, t1) = (
         p.profile_min_deg.to_radians(),
         p.profile_max_deg.to_radians(),
@@ -262,7 +262,7 @@ pub fn sample_geometry(
             let Some(cd) = g.plateau_at(x, y) else {
                 continue;
             };
-            if let Some(node) = sample_node(&g, cd, x, y, (s, c, tz), (t0, t1), opts) {
+            if let Some(node) = sample_node(&g, cd, x, y, (s, c, ty, tz), (t0, t1), opts) {
                 let hole = holes
                     .iter()
                     .position(|(hc, r)| (x - hc[0]).powi(2) + (y - hc[1]).powi(2) <= r * r)
@@ -300,7 +300,7 @@ fn sample_node(
     cd: Condyle,
     x: f64,
     y: f64,
-    (s, c, tz): (f64, f64, f64),
+    (s, c, ty, tz): (f64, f64, f64, f64),
     (t0, t1): (f64, f64),
     opts: &KneeDeaOptions,
 ) -> Option<Node> {
@@ -312,7 +312,7 @@ fn sample_node(
     // global y of the femoral point at normal angle θ: decreasing in θ
     let yg = |t: f64| {
         let q = g.femoral_articular_point(cd, u, t);
-        (c * q[1] - s * q[2], s * q[1] + c * q[2] + tz)
+        (c * q[1] - s * q[2] + ty, s * q[1] + c * q[2] + tz)
     };
     let (ya, yb) = (yg(t0).0, yg(t1).0);
     if !(y <= ya && y >= yb) {
