@@ -2,6 +2,7 @@
 //! layer over the library that renders its errors once.
 
 use crate::claims;
+use crate::diagnosis;
 use crate::language::diagnostic::render_all;
 use crate::measure;
 use crate::record::{self, RunContext};
@@ -84,6 +85,10 @@ pub enum Command {
         /// Restrict the candidate library (comma-separated effect names).
         #[arg(long, value_delimiter = ',')]
         only: Vec<String>,
+        /// Folder for the diagnosis log (`<study>/<stamp>-diagnosis.mcap`
+        /// with the `/diagnosis` channel).
+        #[arg(long, default_value = "runs")]
+        runs_dir: PathBuf,
     },
     /// Write synthetic measurements of a knee study with one planted effect
     /// (the blind test's truth generator), e.g. to try `diagnose`.
@@ -202,7 +207,15 @@ fn dispatch(cli: Cli) -> Result<ExitCode, String> {
             json,
             png,
             only,
-        } => diagnose(&file, &measured, json.as_deref(), png.as_deref(), only),
+            runs_dir,
+        } => diagnose(
+            &file,
+            &measured,
+            json.as_deref(),
+            png.as_deref(),
+            only,
+            &runs_dir,
+        ),
         Command::Synthesize {
             file,
             effect,
@@ -356,6 +369,9 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
     let mut messages = record::run_messages(&ctx, &report, &verdicts, started);
     let dir = runs_dir.join(&s.name);
     let path = record::new_run_path(&dir, started);
+    if !run_calibrations(file, &s, &pipeline, &opts, &path, &mut messages) {
+        failed = true;
+    }
     let cache = runner::cache::Cache::new(&opts.cache_dir);
     let fields = report::hip::hip_pressure_fields(&report, &cache);
     if !fields.is_empty() {
@@ -418,6 +434,81 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// Run the study's `calibrate` statements after its cases: each fit's
+/// progress (unless quiet), result table, a `/calibration` message for the
+/// run log and `<stamp>-calibration-<name>.json` beside it. Returns false
+/// when a calibration could not run (its error is printed).
+fn run_calibrations(
+    file: &Path,
+    s: &Study,
+    pipeline: &StandardPipeline,
+    opts: &RunOptions,
+    run_log: &Path,
+    messages: &mut Vec<(String, serde_json::Value)>,
+) -> bool {
+    use crate::diagnosis::calibrate::{CalibrationResult, Evaluation, calibrate};
+    let mut ok = true;
+    let base = file.parent().unwrap_or(Path::new("."));
+    for cal in &s.calibrations {
+        let data = base.join(&cal.measured);
+        let measured = match diagnosis::measured::read_measured(&data) {
+            Ok(m) => m,
+            Err(e) => {
+                eprintln!("error: calibration `{}`: {e}", cal.name);
+                ok = false;
+                continue;
+            }
+        };
+        let count = std::cell::Cell::new(0usize);
+        let units: Vec<(&str, f64)> = cal.fits.iter().map(|f| f.dim.display_unit()).collect();
+        let show = |x: &[f64]| -> String {
+            cal.fits
+                .iter()
+                .zip(x)
+                .zip(&units)
+                .map(|((f, v), (u, k))| format!("{} = {:.6} {u}", f.target, v * k))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let progress = |e: &Evaluation| {
+            count.set(count.get() + 1);
+            if !opts.quiet {
+                eprintln!(
+                    "calibrate {}: evaluation {}: {} -> {} = {:.6e} ({} stages computed)",
+                    cal.name,
+                    count.get(),
+                    show(&e.params),
+                    cal.objective.name(),
+                    e.objective,
+                    e.computed
+                );
+            }
+        };
+        let r: CalibrationResult = match calibrate(s, cal, &measured, pipeline, opts, &progress) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ok = false;
+                continue;
+            }
+        };
+        println!();
+        print!("{}", report::calibration_table(&r, &units));
+        let json = serde_json::to_value(&r).unwrap_or_default();
+        messages.push(("/calibration".to_string(), json.clone()));
+        let out = PathBuf::from(format!(
+            "{}-calibration-{}.json",
+            run_log.with_extension("").display(),
+            cal.name
+        ));
+        match record::write_json_atomic(&out, &json) {
+            Ok(()) => println!("calibration: {}", out.display()),
+            Err(e) => eprintln!("warning: could not write {}: {e}", out.display()),
+        }
+    }
+    ok
 }
 
 /// The knee outputs of a run whose log goes to `run_log`: one
@@ -644,9 +735,10 @@ fn diagnose(
     json: Option<&Path>,
     png: Option<&Path>,
     only: Vec<String>,
+    runs_dir: &Path,
 ) -> Result<ExitCode, String> {
-    use crate::diagnosis;
-    let (_, s) = load(file)?;
+    let started = now_unix();
+    let (source, s) = load(file)?;
     let data = diagnosis::measured::read_measured(measured).map_err(|e| e.to_string())?;
     let model = diagnosis::forward::KneeDeaForward::new(
         knee_cases(&s)?,
@@ -674,6 +766,23 @@ fn diagnose(
     if let Some(dir) = png {
         diagnosis::write_maps(&d, &data, &model, dir).map_err(|e| format!("error: {e}"))?;
     }
+    let log = record::new_run_path(&runs_dir.join(&s.name), started).with_extension("");
+    let log = PathBuf::from(format!("{}-diagnosis.mcap", log.display()));
+    let mut body = serde_json::to_value(&d).map_err(|e| format!("error: {e}"))?;
+    if let Some(o) = body.as_object_mut() {
+        o.insert("study".into(), s.name.clone().into());
+        o.insert("measured".into(), measured.display().to_string().into());
+    }
+    let messages = vec![
+        (
+            "/study/source".to_string(),
+            serde_json::json!({"file": file.to_string_lossy(), "study": s.name, "source": source, "arthro_version": env!("CARGO_PKG_VERSION")}),
+        ),
+        ("/diagnosis".to_string(), body),
+    ];
+    record::write_mcap(&log, &messages)
+        .map_err(|e| format!("error: could not write the diagnosis log: {e}"))?;
+    println!("diagnosis log: {}", log.display());
     Ok(ExitCode::SUCCESS)
 }
 

@@ -131,3 +131,97 @@ fn bad_only_pattern_is_a_clear_error() {
     assert!(!ok);
     assert!(err.contains("matches no case"), "{err}");
 }
+
+/// `run` on a study with a `calibrate` statement fits the parameter after
+/// the cases, prints the result, writes it as JSON and on the run log's
+/// `/calibration` channel; the rerun solves nothing.
+#[test]
+fn run_calibrates_and_logs_the_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/day2024_knee_calibrate.study");
+    let study = study.to_str().unwrap();
+    let (ok, out, err) = arthro(dir.path(), &["run", "--quiet", study]);
+    assert!(ok, "{out}\n{err}");
+    let line = out
+        .lines()
+        .find(|l| l.contains("specimen.knee.bone_k = "))
+        .expect("fitted value line");
+    let k: f64 = line
+        .split("= ")
+        .nth(1)
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    assert!((k - 150.0).abs() < 0.75, "{line}");
+    assert!(out.contains("(converged)"), "{out}");
+    let json = out
+        .lines()
+        .find_map(|l| l.strip_prefix("calibration: "))
+        .expect("calibration file line");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join(json)).unwrap()).unwrap();
+    assert_eq!(v["parameters"][0], "specimen.knee.bone_k");
+    assert!(v["trajectory"].as_array().unwrap().len() >= 10);
+    let log = out
+        .lines()
+        .find_map(|l| l.strip_prefix("run log: "))
+        .unwrap()
+        .to_string();
+    let msgs = arthro::record::read_mcap(&dir.path().join(&log)).unwrap();
+    let cal: Vec<_> = msgs.iter().filter(|m| m.topic == "/calibration").collect();
+    assert_eq!(cal.len(), 1);
+    assert_eq!(cal[0].body, v);
+
+    let (ok, again, err) = arthro(dir.path(), &["run", "--quiet", study]);
+    assert!(ok, "{again}\n{err}");
+    assert!(again.contains("stages: 3 hit"), "{again}");
+    assert!(again.contains("; 0 stages computed"), "{again}");
+}
+
+/// `diagnose` writes its answer on the `/diagnosis` channel of a log.
+#[test]
+fn diagnose_writes_a_diagnosis_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/day2024_knee.study");
+    let study = study.to_str().unwrap();
+    let (ok, out, err) = arthro(
+        dir.path(),
+        &[
+            "synthesize",
+            study,
+            "--effect",
+            "sensor_averaging",
+            "--params",
+            "0.95",
+            "--out",
+            "m.json",
+        ],
+    );
+    assert!(ok, "{out}\n{err}");
+    let (ok, out, err) = arthro(
+        dir.path(),
+        &[
+            "diagnose",
+            study,
+            "--measured",
+            "m.json",
+            "--only",
+            "sensor_averaging,bone_modulus_scale",
+        ],
+    );
+    assert!(ok, "{out}\n{err}");
+    let log = out
+        .lines()
+        .find_map(|l| l.strip_prefix("diagnosis log: "))
+        .expect("diagnosis log line")
+        .to_string();
+    assert!(log.ends_with("-diagnosis.mcap"), "{log}");
+    let msgs = arthro::record::read_mcap(&dir.path().join(&log)).unwrap();
+    let d = msgs
+        .iter()
+        .find(|m| m.topic == "/diagnosis")
+        .expect("a /diagnosis message");
+    assert_eq!(d.body["winner"], "sensor_averaging");
+    assert_eq!(d.body["study"], "day2024_knee");
+    assert_eq!(d.body["candidates"].as_array().unwrap().len(), 2);
+}

@@ -27,6 +27,7 @@
 //! correlated, so it is a lower bound.
 
 pub mod blindtest;
+pub mod calibrate;
 pub mod effects;
 pub mod forward;
 pub mod measured;

@@ -21,6 +21,8 @@ pub enum Item {
     Output(OutputItem),
     /// `claim name { ... }`.
     Claim(ClaimItem),
+    /// `calibrate name { fit path in [a, b], fields }`.
+    Calibrate(CalibrateItem),
 }
 
 /// A generic block; the checker gives it meaning by its keyword.
@@ -136,6 +138,34 @@ pub struct ClaimItem {
     /// Conditions that must all hold for every binding.
     pub checks: Vec<CheckLit>,
     /// The whole claim.
+    pub span: Span,
+}
+
+/// `calibrate name { fit path in [low, high], objective = rms, ... }`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrateItem {
+    /// The calibration's name.
+    pub name: Spanned<String>,
+    /// `objective`, `measured`, `cases`, `max_evaluations`.
+    pub fields: Vec<Field>,
+    /// The fitted parameters with their bounds.
+    pub fits: Vec<FitLit>,
+    /// The whole item.
+    pub span: Span,
+}
+
+/// `fit material.cartilage.G in [0.5 MPa, 3 MPa]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitLit {
+    /// Dotted path segments.
+    pub path: Vec<Spanned<String>>,
+    /// The whole path.
+    pub path_span: Span,
+    /// Lower bound.
+    pub low: QuantityLit,
+    /// Upper bound.
+    pub high: QuantityLit,
+    /// The whole `fit` entry.
     pub span: Span,
 }
 

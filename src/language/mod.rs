@@ -35,6 +35,7 @@ pub fn parse(source: &str) -> Result<Document, Vec<Diagnostic>> {
                 names: parts(pair).map(spanned_str).collect(),
             })),
             Rule::claim => items.push(Item::Claim(claim(pair))),
+            Rule::calibrate => items.push(Item::Calibrate(calibrate(pair))),
             Rule::EOI => {}
             r => unreachable!("unexpected top-level rule {r:?}"),
         }
@@ -53,6 +54,8 @@ fn parts(pair: Pair<'_, Rule>) -> impl Iterator<Item = Pair<'_, Rule>> {
                 | Rule::kw_for
                 | Rule::kw_check
                 | Rule::kw_in
+                | Rule::kw_calibrate
+                | Rule::kw_fit
         )
     })
 }
@@ -193,6 +196,42 @@ fn sweep(pair: Pair<'_, Rule>) -> SweepItem {
         path,
         path_span,
         values,
+        span,
+    }
+}
+
+fn calibrate(pair: Pair<'_, Rule>) -> CalibrateItem {
+    let span: Span = pair.as_span().into();
+    let mut inner = parts(pair);
+    let name = spanned_str(inner.next().expect("calibrate name"));
+    let mut fields = Vec::new();
+    let mut fits = Vec::new();
+    for p in inner {
+        match p.as_rule() {
+            Rule::field => fields.push(field(p)),
+            Rule::calibrate_fit => {
+                let fspan: Span = p.as_span().into();
+                let mut it = parts(p);
+                let path_pair = it.next().expect("fit path");
+                let path_span: Span = path_pair.as_span().into();
+                let path = path_pair.into_inner().map(spanned_str).collect();
+                let low = quantity(it.next().expect("fit low"));
+                let high = quantity(it.next().expect("fit high"));
+                fits.push(FitLit {
+                    path,
+                    path_span,
+                    low,
+                    high,
+                    span: fspan,
+                });
+            }
+            r => unreachable!("unexpected calibrate part {r:?}"),
+        }
+    }
+    CalibrateItem {
+        name,
+        fields,
+        fits,
         span,
     }
 }
@@ -478,9 +517,10 @@ fn unclosed_brace_line(source: &str, pos: usize) -> Option<usize> {
 
 fn describe(rule: Rule) -> &'static str {
     match rule {
-        Rule::block | Rule::item | Rule::sweep | Rule::output | Rule::claim => {
-            "an item (block, sweep, output or claim)"
+        Rule::block | Rule::item | Rule::sweep | Rule::output | Rule::claim | Rule::calibrate => {
+            "an item (block, sweep, output, claim or calibrate)"
         }
+        Rule::calibrate_fit => "`fit PATH in [LOW, HIGH]` or a field",
         Rule::ident | Rule::path => "a name",
         Rule::body => "`{`",
         Rule::field => "a field or `}`",

@@ -112,6 +112,14 @@ fn schema_for(topic: &str) -> Value {
             "arthro.Timing",
             json!({"started_unix": {"type": "number"}, "seconds": {"type": "number"}, "jobs": {"type": "integer"}, "counts": {"type": "object"}}),
         ),
+        "/calibration" => (
+            "arthro.Calibration",
+            json!({"name": {"type": "string"}, "parameters": {"type": "array", "items": {"type": "string"}}, "bounds": {"type": "array"}, "objective": {"type": "string"}, "cases": {"type": "array"}, "best": {"type": "array", "items": {"type": "number"}}, "best_objective": {"type": ["number", "null"]}, "start_objective": {"type": ["number", "null"]}, "standard_error": {"type": ["array", "null"]}, "converged": {"type": "boolean"}, "trajectory": {"type": "array"}, "comparisons": {"type": "array"}}),
+        ),
+        "/diagnosis" => (
+            "arthro.Diagnosis",
+            json!({"study": {"type": "string"}, "measured": {"type": "string"}, "fit_cases": {"type": "array", "items": {"type": "string"}}, "held_out_cases": {"type": "array", "items": {"type": "string"}}, "base_objective": {"type": "array"}, "candidates": {"type": "array"}, "winner": {"type": ["string", "null"]}, "held_out_after": {"type": ["number", "null"]}, "cases": {"type": "array"}, "seconds": {"type": "number"}}),
+        ),
         _ => ("arthro.Warning", json!({"message": {"type": "string"}})),
     };
     json!({"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title, "type": "object", "properties": props})
@@ -260,6 +268,28 @@ pub fn write_mcap(path: &Path, messages: &[(String, Value)]) -> Result<(), Recor
         let mut inner = w.into_inner();
         inner.flush().map_err(io)?;
     }
+    tmp.as_file().sync_all().map_err(io)?;
+    tmp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
+}
+
+/// Write `value` as pretty JSON to `path` via a temporary file and a
+/// rename, so a crash never leaves a half-written file.
+pub fn write_json_atomic(path: &Path, value: &Value) -> Result<(), RecordError> {
+    let io = |source| RecordError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io)?;
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".partial-")
+        .suffix(".json")
+        .tempfile_in(dir)
+        .map_err(io)?;
+    let text = serde_json::to_string_pretty(value).expect("JSON value serialises");
+    tmp.write_all(text.as_bytes()).map_err(io)?;
+    tmp.write_all(b"\n").map_err(io)?;
     tmp.as_file().sync_all().map_err(io)?;
     tmp.persist(path).map_err(|e| io(e.error))?;
     Ok(())

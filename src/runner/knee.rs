@@ -824,6 +824,23 @@ pub const HOLE_DISC_DIAMETERS: f64 = 1.0;
 /// below this fraction of the intact reading there.
 pub const SPOT_FRACTION: f64 = 0.5;
 
+/// The cached solve payload (film, pressure field) of a knee case, FE or
+/// DEA; `None` when the case has no solved, cached knee result.
+pub fn knee_payload(c: &super::CaseResult, cache: &super::cache::Cache) -> Option<KneePayload> {
+    use crate::measure::Stage;
+    let st = c
+        .stages
+        .iter()
+        .find(|s| s.stage == Stage::Solve && s.status.ok())?;
+    if st.params.get("knee").is_none() && st.params.get("knee_dea").is_none() {
+        return None;
+    }
+    match cache.get(Stage::Solve.name(), st.key.as_ref()?) {
+        super::cache::Lookup::Hit(e) => KneePayload::decode(&e.payload).ok(),
+        _ => None,
+    }
+}
+
 /// Cross-case metrics of knee cases, from their cached solve payloads:
 /// each case with a hole or fill is compared with the `intact` case of the
 /// same specimen, load and sweep point (the paper's comparisons):
@@ -844,18 +861,7 @@ pub fn compare_knee_cases(
     cases: &[super::CaseResult],
     cache: &super::cache::Cache,
 ) -> Vec<crate::measure::Metrics> {
-    use crate::measure::Stage;
-    let payload = |c: &super::CaseResult| -> Option<KneePayload> {
-        let st = c
-            .stages
-            .iter()
-            .find(|s| s.stage == Stage::Solve && s.status.ok())?;
-        st.params.get("knee")?;
-        match cache.get(Stage::Solve.name(), st.key.as_ref()?) {
-            super::cache::Lookup::Hit(e) => KneePayload::decode(&e.payload).ok(),
-            _ => None,
-        }
-    };
+    let payload = |c: &super::CaseResult| knee_payload(c, cache);
     let group = |c: &super::CaseResult| {
         (
             c.case.specimen.name.clone(),

@@ -41,6 +41,7 @@ impl Checker {
         let mut sweeps = Vec::new();
         let mut outputs: Vec<Spanned<String>> = Vec::new();
         let mut claims = Vec::new();
+        let mut calibrations = Vec::new();
         // Names of blocks that failed to check, so references to them do not
         // cascade into more errors.
         let mut declared: BTreeSet<String> = BTreeSet::new();
@@ -95,6 +96,7 @@ impl Checker {
                 Item::Sweep(s) => sweeps.push(s),
                 Item::Output(o) => outputs.extend(o.names.iter().cloned()),
                 Item::Claim(c) => claims.push(c),
+                Item::Calibrate(c) => calibrations.push(c),
             }
         }
 
@@ -276,6 +278,24 @@ impl Checker {
             }
         }
 
+        let mut calibration_names = BTreeSet::new();
+        let mut checked_calibrations = Vec::new();
+        for c in calibrations {
+            if !calibration_names.insert(c.name.node.clone()) {
+                self.err(
+                    Diagnostic::new(
+                        format!("duplicate calibration name `{}`", c.name.node),
+                        c.name.span,
+                    )
+                    .expected("each calibration needs its own name")
+                    .hint("rename one of them"),
+                );
+            }
+            if let Some(cal) = self.calibration(c, &study_entities, &sweeps) {
+                checked_calibrations.push(cal);
+            }
+        }
+
         let mut output_names = Vec::new();
         for o in &outputs {
             if measure::metric(&o.node).is_none() {
@@ -327,6 +347,7 @@ impl Checker {
             sweeps,
             outputs: output_names,
             claims: checked_claims,
+            calibrations: checked_calibrations,
         })
     }
 
@@ -712,7 +733,226 @@ impl Checker {
     }
 
     fn sweep(&mut self, s: &ast::SweepItem, c: &Collections<'_>) -> Option<Sweep> {
-        let segs: Vec<&str> = s.path.iter().map(|p| p.node.as_str()).collect();
+        let (target, dim, integer) = self.param_target(&s.path, s.path_span, c, "sweep")?;
+        let values = self.sweep_values(&s.values, dim, integer)?;
+        Some(Sweep {
+            target,
+            values,
+            dim,
+            span: s.span,
+        })
+    }
+
+    /// A `calibrate` item: every fitted path resolved to a numeric, unswept
+    /// field with bounds in its unit, and the fields `measured` (required),
+    /// `objective`, `cases`, `max_evaluations` and `tolerance`.
+    fn calibration(
+        &mut self,
+        c: &ast::CalibrateItem,
+        cols: &Collections<'_>,
+        sweeps: &[Sweep],
+    ) -> Option<Calibration> {
+        const FIELDS: [&str; 5] = [
+            "measured",
+            "objective",
+            "cases",
+            "max_evaluations",
+            "tolerance",
+        ];
+        let mut ok = true;
+        let mut measured = None;
+        let mut objective = Objective::Rms;
+        let mut cases = None;
+        let mut max_evaluations = 40usize;
+        let mut tolerance = 1e-3;
+        for f in &c.fields {
+            let v = f.value.as_ref().map(|v| &v.node);
+            match (f.key.node.as_str(), v) {
+                ("measured", Some(Value::Str(s))) => measured = Some(s.clone()),
+                ("cases", Some(Value::Str(s))) => cases = Some(s.clone()),
+                ("objective", Some(Value::Ident(o))) if o == "rms" => objective = Objective::Rms,
+                ("objective", Some(Value::Ident(o))) if o == "one_minus_ccc" => {
+                    objective = Objective::OneMinusCcc
+                }
+                ("objective", _) => {
+                    let hint = match v {
+                        Some(Value::Ident(o)) => did_you_mean(o, ["rms", "one_minus_ccc"]),
+                        _ => None,
+                    };
+                    self.err(
+                        Diagnostic::new("unknown objective", f.key.span)
+                            .expected("expected `rms` or `one_minus_ccc`")
+                            .hint(hint.unwrap_or_else(|| {
+                                "`rms`: relative errors of the measured scalars and maps; \
+                                 `one_minus_ccc`: 1 − CCC of the pressure maps"
+                                    .into()
+                            })),
+                    );
+                    ok = false;
+                }
+                (k @ ("max_evaluations" | "tolerance"), Some(Value::Quantity(q))) => {
+                    let Some((x, _)) = self.quantity(q, Dimension::NONE, None) else {
+                        ok = false;
+                        continue;
+                    };
+                    if k == "max_evaluations" {
+                        if !((3.0..=10_000.0).contains(&x) && x.fract() == 0.0) {
+                            self.err(
+                                Diagnostic::new("bad `max_evaluations`", q.number.span)
+                                    .expected("expected a whole number from 3 to 10000")
+                                    .hint("each evaluation solves the calibrated cases once"),
+                            );
+                            ok = false;
+                        }
+                        max_evaluations = x as usize;
+                    } else {
+                        if !(x > 0.0 && x < 0.5) {
+                            self.err(
+                                Diagnostic::new("bad `tolerance`", q.number.span)
+                                    .expected("expected a fraction of the bounds in (0, 0.5)")
+                                    .hint("for example `tolerance = 0.001`"),
+                            );
+                            ok = false;
+                        }
+                        tolerance = x;
+                    }
+                }
+                (k @ ("measured" | "cases"), _) => {
+                    self.err(
+                        Diagnostic::new(format!("`{k}` takes a string"), f.key.span)
+                            .expected("expected `\"...\"`")
+                            .hint(if k == "measured" {
+                                "for example `measured = \"knee_measured.json\"`"
+                            } else {
+                                "for example `cases = \"*/flex0\"`"
+                            }),
+                    );
+                    ok = false;
+                }
+                (k @ ("max_evaluations" | "tolerance"), _) => {
+                    self.err(
+                        Diagnostic::new(format!("`{k}` takes a number"), f.key.span)
+                            .expected("expected a number without a unit")
+                            .hint(format!("for example `{k} = 30`")),
+                    );
+                    ok = false;
+                }
+                (k, _) => {
+                    self.err(
+                        Diagnostic::new(format!("unknown calibrate field `{k}`"), f.key.span)
+                            .expected(
+                                "expected `fit`, `measured`, `objective`, `cases`, \
+                                 `max_evaluations` or `tolerance`",
+                            )
+                            .maybe_hint(did_you_mean(k, FIELDS.iter().copied().chain(["fit"]))),
+                    );
+                    ok = false;
+                }
+            }
+        }
+        if measured.is_none() {
+            self.err(
+                Diagnostic::new(
+                    format!("calibration `{}` has no measurements", c.name.node),
+                    c.name.span,
+                )
+                .expected("a `measured` field")
+                .hint("add `measured = \"FILE.json\"` (a measurement file, JSON or CSV)"),
+            );
+            ok = false;
+        }
+        if c.fits.is_empty() {
+            self.err(
+                Diagnostic::new(
+                    format!("calibration `{}` fits nothing", c.name.node),
+                    c.name.span,
+                )
+                .expected("at least one `fit PATH in [LOW, HIGH]`")
+                .hint("for example `fit specimen.knee.bone_k in [50 MPa, 300 MPa]`"),
+            );
+            ok = false;
+        }
+        let mut fits: Vec<Fit> = Vec::new();
+        for f in &c.fits {
+            let Some((target, dim, integer)) =
+                self.param_target(&f.path, f.path_span, cols, "calibrate")
+            else {
+                ok = false;
+                continue;
+            };
+            if integer {
+                self.err(
+                    Diagnostic::new(format!("cannot calibrate `{target}`"), f.path_span)
+                        .expected("a continuous parameter")
+                        .hint("whole-number settings can be swept, not fitted"),
+                );
+                ok = false;
+                continue;
+            }
+            if sweeps.iter().any(|s| s.target == target) {
+                self.err(
+                    Diagnostic::new(format!("`{target}` is both swept and fitted"), f.path_span)
+                        .expected("a fitted parameter takes one value per evaluation")
+                        .hint("remove the sweep or the fit"),
+                );
+                ok = false;
+                continue;
+            }
+            if fits.iter().any(|g| g.target == target) {
+                self.err(
+                    Diagnostic::new(format!("`{target}` is fitted twice"), f.path_span)
+                        .expected("one `fit` per parameter")
+                        .hint("remove one of them"),
+                );
+                ok = false;
+                continue;
+            }
+            let (Some((low, _)), Some((high, _))) = (
+                self.quantity(&f.low, dim, None),
+                self.quantity(&f.high, dim, None),
+            ) else {
+                ok = false;
+                continue;
+            };
+            if !(low < high && low.is_finite() && high.is_finite()) {
+                self.err(
+                    Diagnostic::new("bad bounds", f.span)
+                        .expected("expected `[LOW, HIGH]` with LOW < HIGH")
+                        .hint("swap the bounds"),
+                );
+                ok = false;
+                continue;
+            }
+            fits.push(Fit {
+                target,
+                low,
+                high,
+                dim,
+            });
+        }
+        ok.then(|| Calibration {
+            name: c.name.node.clone(),
+            fits,
+            objective,
+            measured: measured.unwrap_or_default(),
+            cases,
+            max_evaluations,
+            tolerance,
+            span: c.span,
+        })
+    }
+
+    /// Resolve a parameter path (`material.NAME.FIELD`, `mesh.FIELD`, ...)
+    /// to a numeric field of the study: its address, dimension and whether
+    /// it is an integer. `verb` words the error ("cannot sweep `x`").
+    fn param_target(
+        &mut self,
+        path: &[Spanned<String>],
+        path_span: Span,
+        c: &Collections<'_>,
+        verb: &str,
+    ) -> Option<(ParamPath, Dimension, bool)> {
+        let segs: Vec<&str> = path.iter().map(|p| p.node.as_str()).collect();
         let bad_path = |this: &mut Self, msg: String, span: Span, hint: Option<String>| {
             this.err(
                 Diagnostic::new(msg, span)
@@ -725,23 +965,23 @@ impl Checker {
         let Some(coll) = collections.iter().find(|k| **k == segs[0]) else {
             return bad_path(
                 self,
-                format!("cannot sweep `{}`", segs[0]),
-                s.path[0].span,
+                format!("cannot {verb} `{}`", segs[0]),
+                path[0].span,
                 did_you_mean(segs[0], collections),
             );
         };
         let singleton = matches!(*coll, "mesh" | "solver");
         let (entity, field_seg) = match (singleton, segs.len()) {
-            (true, 2) => (if *coll == "mesh" { c.mesh } else { c.solver }, &s.path[1]),
+            (true, 2) => (if *coll == "mesh" { c.mesh } else { c.solver }, &path[1]),
             (false, 3) => {
                 let list = c.list(coll);
                 match list.iter().find(|e| e.name == segs[1]) {
-                    Some(e) => (e, &s.path[2]),
+                    Some(e) => (e, &path[2]),
                     None => {
                         return bad_path(
                             self,
                             format!("unknown {coll} `{}`", segs[1]),
-                            s.path[1].span,
+                            path[1].span,
                             did_you_mean(segs[1], list.iter().map(|e| e.name.as_str())),
                         );
                     }
@@ -751,7 +991,7 @@ impl Checker {
                 return bad_path(
                     self,
                     format!("`{}` is not a parameter path", segs.join(".")),
-                    s.path_span,
+                    path_span,
                     Some(if singleton {
                         format!("write `{coll}.FIELD`")
                     } else {
@@ -787,17 +1027,15 @@ impl Checker {
             _ => Dimension::NONE,
         };
         let integer = fs.ty == FieldType::Integer;
-        let values = self.sweep_values(&s.values, dim, integer)?;
-        Some(Sweep {
-            target: ParamPath {
+        Some((
+            ParamPath {
                 collection: coll.to_string(),
                 entity: entity.name.clone(),
                 field: fs.name.to_string(),
             },
-            values,
             dim,
-            span: s.span,
-        })
+            integer,
+        ))
     }
 
     fn sweep_values(

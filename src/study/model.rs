@@ -111,6 +111,66 @@ pub struct Study {
     pub outputs: Vec<String>,
     /// Published claims.
     pub claims: Vec<Claim>,
+    /// Parameter fits to measurements, run after the cases.
+    pub calibrations: Vec<Calibration>,
+}
+
+/// A calibration: parameters of the study fitted to measured data by
+/// minimising an objective within bounds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Calibration {
+    /// The calibration's name.
+    pub name: String,
+    /// The fitted parameters.
+    pub fits: Vec<Fit>,
+    /// What is minimised.
+    pub objective: Objective,
+    /// The measurement file (JSON or CSV), as written (relative to the study file).
+    pub measured: String,
+    /// Only cases whose name matches this glob take part (all measured cases by default).
+    pub cases: Option<String>,
+    /// Evaluation budget (each evaluation solves the cases, through the cache).
+    pub max_evaluations: usize,
+    /// Stop when the bracket of every parameter is narrower than this
+    /// fraction of its bounds (log-width for positive bounds).
+    pub tolerance: f64,
+    /// Where the calibration was written.
+    #[serde(skip)]
+    pub span: Span,
+}
+
+/// One fitted parameter with its bounds (SI).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fit {
+    /// Where the parameter lives.
+    pub target: ParamPath,
+    /// Lower bound, SI.
+    pub low: f64,
+    /// Upper bound, SI.
+    pub high: f64,
+    /// The parameter's dimension.
+    pub dim: Dimension,
+}
+
+/// The objective a calibration minimises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Objective {
+    /// Root mean square of the relative errors: every measured scalar's
+    /// `(model − measured) / measured` and, per measured map, the sensel RMS
+    /// residual over the measured mean pressure of the active sensels.
+    Rms,
+    /// `1 − CCC` of model and measured pressure maps, averaged over cases.
+    OneMinusCcc,
+}
+
+impl Objective {
+    /// The name used in study files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::Rms => "rms",
+            Objective::OneMinusCcc => "one_minus_ccc",
+        }
+    }
 }
 
 /// A sweep of one numeric parameter.

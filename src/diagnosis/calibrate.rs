@@ -1,0 +1,568 @@
+//! Calibration: a study's parameters fitted to measurements (the study
+//! language's `calibrate` statement).
+//!
+//! Every evaluation sets the fitted parameters in a copy of the study and
+//! solves the calibrated cases through the ordinary runner, so each solve
+//! is a cache entry keyed by its parameters: a calibration that is rerun
+//! (or whose trajectory revisits a point) solves nothing. The objective is
+//! the diagnosis's gap `J` ([`super`], "Objective") or `1 − CCC` of the
+//! pressure maps. The search is bounded: a five-point scan of each
+//! parameter, then golden-section refinement of the best bracket
+//! (coordinate-wise, cycling, when several parameters are fitted), in log
+//! space when both bounds are positive. The uncertainty is the
+//! Gauss–Newton standard error at the optimum (central differences of the
+//! residual vector), with independent residuals assumed: a lower bound.
+
+use super::measured::{Measured, MeasuredErrors};
+use crate::measure::sensor;
+use crate::runner::{self, Pipeline, RunOptions, Status, cache::Cache};
+use crate::study::{Calibration, Objective, Param, Study};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Why a calibration could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrationError {
+    /// The runner refused the cases (bad `cases` glob, no case).
+    #[error("calibration `{name}`: {source}")]
+    Run {
+        /// The calibration.
+        name: String,
+        /// The runner's error.
+        source: runner::RunError,
+    },
+    /// The measurements do not fit the study.
+    #[error("calibration `{name}`: bad measurements:\n{source}")]
+    Measured {
+        /// The calibration.
+        name: String,
+        /// Every problem found.
+        source: MeasuredErrors,
+    },
+    /// Nothing measured matches a calibrated case, or a measured metric is
+    /// not produced by the model.
+    #[error("calibration `{name}`: {message}")]
+    Mismatch {
+        /// The calibration.
+        name: String,
+        /// What does not match.
+        message: String,
+    },
+}
+
+/// One evaluation of the objective.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// Parameter values, SI, in the order of the calibration's fits.
+    pub params: Vec<f64>,
+    /// The objective (`+∞` when a case failed to solve).
+    pub objective: f64,
+    /// Stages computed for this evaluation (0: everything from the cache).
+    pub computed: usize,
+    /// Why it is infinite, when a case failed.
+    pub failure: Option<String>,
+}
+
+/// One measured quantity next to the calibrated model's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    /// The case.
+    pub case: String,
+    /// A metric name, or `map` for the pressure map (RMS residual over the
+    /// measured mean pressure, and CCC).
+    pub quantity: String,
+    /// The model's value at the start (bounds' centre), SI.
+    pub start: f64,
+    /// The model's value at the optimum, SI.
+    pub best: f64,
+    /// The measured value, SI (for `map`: 0, the ideal residual).
+    pub measured: f64,
+}
+
+/// What a calibration found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationResult {
+    /// The calibration's name.
+    pub name: String,
+    /// The fitted parameters (`material.cartilage.G`, ...).
+    pub parameters: Vec<String>,
+    /// Their bounds, SI.
+    pub bounds: Vec<[f64; 2]>,
+    /// The objective's name.
+    pub objective: String,
+    /// The calibrated cases.
+    pub cases: Vec<String>,
+    /// Best parameter values, SI.
+    pub best: Vec<f64>,
+    /// The objective there.
+    pub best_objective: f64,
+    /// The objective at the start (the bounds' centre).
+    pub start_objective: f64,
+    /// Gauss–Newton standard errors, SI (`None` for `one_minus_ccc`, or
+    /// when the residuals do not determine them).
+    pub standard_error: Option<Vec<f64>>,
+    /// Whether every bracket shrank below the tolerance within the budget.
+    pub converged: bool,
+    /// Every evaluation in order (the objective's trajectory).
+    pub trajectory: Vec<Evaluation>,
+    /// Measured against modelled, at the start and at the optimum.
+    pub comparisons: Vec<Comparison>,
+}
+
+/// Residuals and comparison values of one evaluation.
+struct Outcome {
+    objective: f64,
+    residuals: Vec<f64>,
+    values: Vec<(String, String, f64, f64)>,
+    computed: usize,
+    failure: Option<String>,
+}
+
+/// Fit `cal`'s parameters of `study` to `measured`, solving through
+/// `pipeline` with `opts` (cache folder, threads). `progress` sees every
+/// evaluation as it completes.
+pub fn calibrate(
+    study: &Study,
+    cal: &Calibration,
+    measured: &Measured,
+    pipeline: &dyn Pipeline,
+    opts: &RunOptions,
+    progress: &dyn Fn(&Evaluation),
+) -> Result<CalibrationResult, CalibrationError> {
+    let name = cal.name.clone();
+    let selected = runner::select_cases(study, cal.cases.as_deref()).map_err(|source| {
+        CalibrationError::Run {
+            name: name.clone(),
+            source,
+        }
+    })?;
+    let all: Vec<String> = crate::study::expand(study)
+        .into_iter()
+        .map(|c| c.name)
+        .collect();
+    if let Some(grid) = sensor_grid(study) {
+        measured
+            .check_against(&all, grid)
+            .map_err(|source| CalibrationError::Measured {
+                name: name.clone(),
+                source,
+            })?;
+    }
+    let cases: Vec<String> = selected
+        .iter()
+        .map(|c| c.name.clone())
+        .filter(|n| measured.cases.contains_key(n))
+        .collect();
+    if cases.is_empty() {
+        return Err(CalibrationError::Mismatch {
+            name,
+            message: format!(
+                "no calibrated case is measured in {} (calibrated: {}; measured: {})",
+                measured.file,
+                selected
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                measured
+                    .cases
+                    .keys()
+                    .map(String::as_str)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        });
+    }
+    if cal.objective == Objective::OneMinusCcc
+        && !cases.iter().any(|c| measured.cases[c].map.is_some())
+    {
+        return Err(CalibrationError::Mismatch {
+            name,
+            message: "objective `one_minus_ccc` needs measured pressure maps; the data have none"
+                .into(),
+        });
+    }
+
+    // `--only` for the runner: exactly the measured calibrated cases.
+    let only = if cases.len() == all.len() {
+        None
+    } else {
+        Some(format!("{{{}}}", cases.join(",")))
+    };
+    let run_opts = RunOptions {
+        only,
+        quiet: true,
+        ..opts.clone()
+    };
+    let cache = Cache::new(&opts.cache_dir);
+    let map_u = |u: &[f64]| -> Vec<f64> {
+        cal.fits
+            .iter()
+            .zip(u)
+            .map(|(f, &u)| from_unit(f.low, f.high, u))
+            .collect()
+    };
+
+    let mut memo: BTreeMap<Vec<u64>, f64> = BTreeMap::new();
+    let mut trajectory: Vec<Evaluation> = Vec::new();
+    let mut outcomes: BTreeMap<Vec<u64>, Outcome> = BTreeMap::new();
+    let mut evaluate = |u: &[f64],
+                        trajectory: &mut Vec<Evaluation>,
+                        outcomes: &mut BTreeMap<Vec<u64>, Outcome>|
+     -> Result<f64, CalibrationError> {
+        let key: Vec<u64> = u.iter().map(|x| x.to_bits()).collect();
+        if let Some(&j) = memo.get(&key) {
+            return Ok(j);
+        }
+        let x = map_u(u);
+        let s = with_params(study, cal, &x);
+        let report =
+            runner::run(&s, pipeline, &run_opts).map_err(|source| CalibrationError::Run {
+                name: cal.name.clone(),
+                source,
+            })?;
+        let o = outcome(cal, &report, &cases, measured, &cache)?;
+        let e = Evaluation {
+            params: x,
+            objective: o.objective,
+            computed: o.computed,
+            failure: o.failure.clone(),
+        };
+        progress(&e);
+        trajectory.push(e);
+        memo.insert(key.clone(), o.objective);
+        let j = o.objective;
+        outcomes.insert(key, o);
+        Ok(j)
+    };
+
+    let p = cal.fits.len();
+    let mut u = vec![0.5; p];
+    let start_key: Vec<u64> = u.iter().map(|x: &f64| x.to_bits()).collect();
+    let start_objective = evaluate(&u, &mut trajectory, &mut outcomes)?;
+    let mut best = start_objective;
+    let mut widths = vec![1.0f64; p];
+    let budget = cal.max_evaluations;
+    let mut cycle = 0;
+    'cycles: loop {
+        let before = best;
+        for k in 0..p {
+            if trajectory.len() >= budget {
+                break 'cycles;
+            }
+            // five-point scan of coordinate k around the current point,
+            // over the whole range on the first cycle, then around it
+            let (lo, hi) = if cycle == 0 {
+                (0.0, 1.0)
+            } else {
+                let w = (2.0 * widths[k]).min(1.0);
+                ((u[k] - w / 2.0).max(0.0), (u[k] + w / 2.0).min(1.0))
+            };
+            let grid: Vec<f64> = (0..5).map(|i| lo + (hi - lo) * i as f64 / 4.0).collect();
+            let mut values = Vec::with_capacity(5);
+            for &g in &grid {
+                let mut v = u.clone();
+                v[k] = g;
+                values.push(evaluate(&v, &mut trajectory, &mut outcomes)?);
+            }
+            let i = (0..5)
+                .min_by(|&a, &b| values[a].total_cmp(&values[b]))
+                .unwrap_or(2);
+            let (mut a, mut b) = (grid[i.saturating_sub(1)], grid[(i + 1).min(4)]);
+            if values[i] < best {
+                best = values[i];
+                u[k] = grid[i];
+            }
+            // golden section on [a, b]
+            let phi = 0.5 * (5f64.sqrt() - 1.0);
+            let mut c = b - phi * (b - a);
+            let mut d = a + phi * (b - a);
+            let at = |t: f64, u: &[f64]| {
+                let mut v = u.to_vec();
+                v[k] = t;
+                v
+            };
+            let mut fc = evaluate(&at(c, &u), &mut trajectory, &mut outcomes)?;
+            let mut fd = evaluate(&at(d, &u), &mut trajectory, &mut outcomes)?;
+            while b - a > cal.tolerance && trajectory.len() < budget {
+                if fc <= fd {
+                    b = d;
+                    d = c;
+                    fd = fc;
+                    c = b - phi * (b - a);
+                    fc = evaluate(&at(c, &u), &mut trajectory, &mut outcomes)?;
+                } else {
+                    a = c;
+                    c = d;
+                    fc = fd;
+                    d = a + phi * (b - a);
+                    fd = evaluate(&at(d, &u), &mut trajectory, &mut outcomes)?;
+                }
+            }
+            for (t, f) in [(c, fc), (d, fd)] {
+                if f < best {
+                    best = f;
+                    u[k] = t;
+                }
+            }
+            widths[k] = b - a;
+        }
+        cycle += 1;
+        let settled = widths.iter().all(|w| *w <= cal.tolerance);
+        if p == 1 || (settled && before - best <= 1e-9 * before.abs().max(1e-300)) || cycle >= 4 {
+            break;
+        }
+    }
+    let converged = widths.iter().all(|w| *w <= cal.tolerance);
+    let best_u = u.clone();
+    let best_key: Vec<u64> = best_u.iter().map(|x| x.to_bits()).collect();
+
+    // Gauss–Newton standard error from central differences of the residuals.
+    let standard_error = if cal.objective == Objective::Rms && best.is_finite() {
+        let h = (4.0 * cal.tolerance).clamp(1e-4, 0.02);
+        let r0 = outcomes[&best_key].residuals.clone();
+        let mut jac: Vec<Vec<f64>> = Vec::new();
+        for k in 0..p {
+            let (mut up, mut dn) = (best_u.clone(), best_u.clone());
+            up[k] = (best_u[k] + h).min(1.0);
+            dn[k] = (best_u[k] - h).max(0.0);
+            evaluate(&up, &mut trajectory, &mut outcomes)?;
+            evaluate(&dn, &mut trajectory, &mut outcomes)?;
+            let ku: Vec<u64> = up.iter().map(|x| x.to_bits()).collect();
+            let kd: Vec<u64> = dn.iter().map(|x| x.to_bits()).collect();
+            let (ru, rd) = (&outcomes[&ku].residuals, &outcomes[&kd].residuals);
+            // derivative with respect to the physical parameter
+            let dx = from_unit(cal.fits[k].low, cal.fits[k].high, up[k])
+                - from_unit(cal.fits[k].low, cal.fits[k].high, dn[k]);
+            if ru.len() != r0.len() || rd.len() != r0.len() || dx == 0.0 {
+                jac.clear();
+                break;
+            }
+            jac.push(ru.iter().zip(rd).map(|(a, b)| (a - b) / dx).collect());
+        }
+        gauss_newton_error(&jac, &r0)
+    } else {
+        None
+    };
+
+    let (o0, ob) = (&outcomes[&start_key], &outcomes[&best_key]);
+    let comparisons = ob
+        .values
+        .iter()
+        .map(|(case, q, best, meas)| Comparison {
+            case: case.clone(),
+            quantity: q.clone(),
+            start: o0
+                .values
+                .iter()
+                .find(|v| &v.0 == case && &v.1 == q)
+                .map_or(f64::NAN, |v| v.2),
+            best: *best,
+            measured: *meas,
+        })
+        .collect();
+    Ok(CalibrationResult {
+        name: cal.name.clone(),
+        parameters: cal.fits.iter().map(|f| f.target.to_string()).collect(),
+        bounds: cal.fits.iter().map(|f| [f.low, f.high]).collect(),
+        objective: cal.objective.name().to_string(),
+        cases,
+        best: map_u(&best_u),
+        best_objective: best,
+        start_objective,
+        standard_error,
+        converged,
+        trajectory,
+        comparisons,
+    })
+}
+
+/// `σ_k = √(s² (JᵀJ)⁻¹_kk)` with `s² = |r|²/(n − p)`; `jac[k]` is the
+/// derivative of the residual vector with respect to parameter `k`.
+fn gauss_newton_error(jac: &[Vec<f64>], r: &[f64]) -> Option<Vec<f64>> {
+    let p = jac.len();
+    let n = r.len();
+    if p == 0 || n <= p {
+        return None;
+    }
+    let jtj = nalgebra::DMatrix::from_fn(p, p, |a, b| {
+        jac[a].iter().zip(&jac[b]).map(|(x, y)| x * y).sum::<f64>()
+    });
+    let inv = jtj.try_inverse()?;
+    let s2 = r.iter().map(|x| x * x).sum::<f64>() / (n - p) as f64;
+    let se: Vec<f64> = (0..p).map(|k| (s2 * inv[(k, k)]).sqrt()).collect();
+    se.iter().all(|x| x.is_finite()).then_some(se)
+}
+
+/// A parameter at unit coordinate `u ∈ [0, 1]`: geometric between
+/// positive bounds, linear otherwise.
+fn from_unit(low: f64, high: f64, u: f64) -> f64 {
+    if low > 0.0 {
+        low * (high / low).powf(u)
+    } else {
+        low + (high - low) * u
+    }
+}
+
+/// The study with the calibration's parameters set to `x` (SI).
+fn with_params(study: &Study, cal: &Calibration, x: &[f64]) -> Study {
+    let mut s = study.clone();
+    s.calibrations.clear();
+    for (f, &v) in cal.fits.iter().zip(x) {
+        let t = &f.target;
+        let entity = match t.collection.as_str() {
+            "mesh" => Some(&mut s.mesh),
+            "solver" => Some(&mut s.solver),
+            "specimen" => s.specimens.iter_mut().find(|e| e.name == t.entity),
+            "material" => s.materials.iter_mut().find(|e| e.name == t.entity),
+            "variant" => s.variants.iter_mut().find(|e| e.name == t.entity),
+            "load" => s.loads.iter_mut().find(|e| e.name == t.entity),
+            _ => None,
+        };
+        if let Some(e) = entity {
+            e.params.insert(t.field.clone(), Param::Number(v, f.dim));
+        }
+    }
+    s
+}
+
+/// The sensor grid `(rows, cols, pitch)` of a knee study (the film every
+/// knee case reads), `None` for other studies.
+fn sensor_grid(study: &Study) -> Option<(usize, usize, f64)> {
+    let case = crate::study::expand(study)
+        .into_iter()
+        .find(|c| c.specimen.kind == "synthetic_knee")?;
+    let r = crate::runner::knee::knee_recipe(&case).ok()?;
+    let spec = r
+        .sensor
+        .clone()
+        .unwrap_or_else(|| crate::runner::knee::default_sensor(&r.knee));
+    Some((spec.rows, spec.cols, spec.pitch))
+}
+
+/// Score one evaluation's run against the measurements.
+fn outcome(
+    cal: &Calibration,
+    report: &runner::RunReport,
+    cases: &[String],
+    measured: &Measured,
+    cache: &Cache,
+) -> Result<Outcome, CalibrationError> {
+    let computed = report
+        .counts()
+        .iter()
+        .filter(|(k, _)| matches!(**k, "computed" | "recomputed"))
+        .map(|(_, v)| *v)
+        .sum();
+    let mut residuals = Vec::new();
+    let mut values = Vec::new();
+    let mut per_case_j2 = Vec::new();
+    let mut cccs = Vec::new();
+    for name in cases {
+        let Some(c) = report.cases.iter().find(|c| &c.case.name == name) else {
+            continue;
+        };
+        if let Some(bad) = c.stages.iter().find_map(|s| match &s.status {
+            Status::Failed(m) | Status::NotComputable(m) => Some(m.clone()),
+            _ => None,
+        }) {
+            return Ok(Outcome {
+                objective: f64::INFINITY,
+                residuals: Vec::new(),
+                values: Vec::new(),
+                computed,
+                failure: Some(format!("{name}: {bad}")),
+            });
+        }
+        let m = c.metrics();
+        let meas = &measured.cases[name];
+        let mut r_case = Vec::new();
+        let n_scalars = meas.scalars.len().max(1) as f64;
+        for (k, &v) in &meas.scalars {
+            let Some(&model) = m.get(k) else {
+                return Err(CalibrationError::Mismatch {
+                    name: cal.name.clone(),
+                    message: format!(
+                        "case `{name}`: the model has no metric `{k}` to compare with the measured one"
+                    ),
+                });
+            };
+            let scale = v.abs().max(1e-300);
+            r_case.push((model - v) / (scale * n_scalars.sqrt()));
+            values.push((name.clone(), k.clone(), model, v));
+        }
+        if let Some(map) = &meas.map {
+            let payload =
+                runner::knee::knee_payload(c, cache).ok_or_else(|| CalibrationError::Mismatch {
+                    name: cal.name.clone(),
+                    message: format!("case `{name}`: a map is measured but the model has no film"),
+                })?;
+            let model = &payload.sensor_map.values;
+            if model.len() != map.values.len() {
+                return Err(CalibrationError::Mismatch {
+                    name: cal.name.clone(),
+                    message: format!(
+                        "case `{name}`: measured map has {} sensels, the model's film {}",
+                        map.values.len(),
+                        model.len()
+                    ),
+                });
+            }
+            let active: Vec<f64> = map.values.iter().copied().filter(|v| *v > 0.0).collect();
+            let n = active.len().max(1) as f64;
+            let p_bar = (active.iter().sum::<f64>() / n).max(1e-300);
+            let mut ss = 0.0;
+            for (o, t) in model.iter().zip(&map.values) {
+                let r = (o - t) / (p_bar * n.sqrt());
+                ss += r * r;
+                r_case.push(r);
+            }
+            let ccc = sensor::ccc(model, &map.values);
+            cccs.push(ccc);
+            values.push((name.clone(), "map_rms_residual".into(), ss.sqrt(), 0.0));
+            values.push((name.clone(), "map_ccc".into(), ccc, 1.0));
+        }
+        per_case_j2.push(r_case.iter().map(|r| r * r).sum::<f64>());
+        residuals.extend(r_case);
+    }
+    let objective = match cal.objective {
+        Objective::Rms => {
+            (per_case_j2.iter().sum::<f64>() / per_case_j2.len().max(1) as f64).sqrt()
+        }
+        Objective::OneMinusCcc => 1.0 - cccs.iter().sum::<f64>() / cccs.len().max(1) as f64,
+    };
+    Ok(Outcome {
+        objective,
+        residuals,
+        values,
+        computed,
+        failure: None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unit_coordinates_are_geometric_for_positive_bounds() {
+        assert_eq!(from_unit(10.0, 1000.0, 0.0), 10.0);
+        assert!((from_unit(10.0, 1000.0, 0.5) - 100.0).abs() < 1e-12);
+        assert!((from_unit(10.0, 1000.0, 1.0) - 1000.0).abs() < 1e-9);
+        assert_eq!(from_unit(-2.0, 2.0, 0.25), -1.0);
+    }
+
+    /// r = a·x − t with known noise: the standard error of the slope fit
+    /// is s/√(Σx²) (ordinary least squares).
+    #[test]
+    fn gauss_newton_error_matches_least_squares() {
+        let xs = [1.0, 2.0, 3.0, 4.0];
+        let r = [0.1, -0.2, 0.15, -0.05];
+        let jac = vec![xs.to_vec()];
+        let se = gauss_newton_error(&jac, &r).unwrap();
+        let s2 = r.iter().map(|x| x * x).sum::<f64>() / 3.0;
+        let want = (s2 / xs.iter().map(|x| x * x).sum::<f64>()).sqrt();
+        assert!((se[0] - want).abs() < 1e-15, "{} vs {want}", se[0]);
+        assert!(gauss_newton_error(&jac, &r[..1]).is_none());
+    }
+}
