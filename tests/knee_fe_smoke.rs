@@ -115,6 +115,22 @@ fn rigid_bone_intact_knee_balances_500n() {
     }
 }
 
+/// At 10° the pre-contact closure leaves the first femoral node at a gap
+/// of +4e-18 mm (round-off) instead of 0: before the fix that node gave
+/// the predictor no stiffness, the femur dropped through the tibia on the
+/// force-control spring and the solve "converged" with no contact at all.
+/// Now it balances the load like 0°; and a solve whose contact does not
+/// carry the load is an error, never a result.
+#[test]
+fn rigid_bone_intact_knee_at_10_degrees_balances_500n() {
+    let m = run(&KneeRecipe {
+        bone: KneeBone::Rigid,
+        flexion_deg: 10.0,
+        ..KneeRecipe::default()
+    });
+    assert!(m["contact_area_medial"] > 50e-6 && m["contact_area_lateral"] > 50e-6);
+}
+
 #[test]
 #[ignore = "harness: configure with KNEE_FLEXION, KNEE_HOLES, KNEE_BONE"]
 fn knee_case_from_env() {

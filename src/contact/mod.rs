@@ -325,6 +325,10 @@ fn ray_triangle(p: &Vec3, d: &Vec3, a: &Vec3, b: &Vec3, c: &Vec3) -> Option<f64>
     Some(e2.dot(&q) / det)
 }
 
+/// Gaps up to this fraction of the pattern margin (about half an edge)
+/// count as touching for the tangent (round-off of the pre-contact closure).
+const TOUCH: f64 = 1e-9;
+
 /// Per-pass constant data.
 #[derive(Debug, Clone)]
 struct Pass {
@@ -920,7 +924,10 @@ impl Contribution for NodeToSegment {
                 if trial <= 0.0 && h.gap > self.pattern_margin {
                     continue;
                 }
-                let active = trial > 0.0 || h.gap <= 0.0;
+                // touching within round-off counts as closed: a node the
+                // pre-contact closure left at g = +1e-18 must stiffen the
+                // predictor as one at g = 0 does
+                let active = trial > 0.0 || h.gap <= TOUCH * self.pattern_margin;
                 let a = pass.areas[k] * pass.weight;
                 let q = mq[h.quad];
                 let sh = h.projection.shape;

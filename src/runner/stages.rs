@@ -987,6 +987,11 @@ pub struct HipSolveRecipe {
     pub force: [f64; 3],
 }
 
+/// Largest relative difference between the contact force and the applied
+/// load that a contact solve may end with; beyond it the solve fails (and
+/// caches nothing) instead of reporting a load the joint did not carry.
+pub const FORCE_BALANCE: f64 = 1e-4;
+
 /// DEA parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DeaSettings {
@@ -1387,6 +1392,16 @@ pub fn compute_hip_fe(
         "newton_iterations".into(),
         sol.history.iterations.len() as f64,
     );
+    let (fcn, fan) = (m["contact_force"], m["applied_force"]);
+    if (fcn - fan).abs() > FORCE_BALANCE * fan {
+        return Err(StageError {
+            stage: Stage::Solve.name().into(),
+            message: format!(
+                "contact carries {fcn:.6} N of the applied {fan:.6} N: the femur is not held by \
+                 contact at the end (the force-control spring carries the rest)"
+            ),
+        });
+    }
     let faces_p: Vec<(usize, f64)> = first
         .master
         .iter()
