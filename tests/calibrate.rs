@@ -6,7 +6,7 @@
 //! `studies/data/day2024_knee_film_k150.json` must be exactly what the
 //! model writes (`ARTHRO_BLESS=1` rewrites it).
 
-use arthro::diagnosis::calibrate::calibrate;
+use arthro::diagnosis::calibrate::{CalibrationResult, calibrate};
 use arthro::diagnosis::measured::{Measured, MeasuredCase, MeasuredMap, read_measured};
 use arthro::runner::{self, RunOptions, cache::Cache, stages::StandardPipeline};
 use arthro::study::{Study, check_source};
@@ -72,6 +72,22 @@ fn truth_source() -> String {
     src.replace("bone_k    = 100.5 MPa", "bone_k    = 150 MPa")
 }
 
+/// Run the study's first calibration against `measured` with the cache in `cache`.
+fn fit(
+    s: &Study,
+    measured: &Measured,
+    cache: &Path,
+) -> Result<CalibrationResult, arthro::diagnosis::calibrate::CalibrationError> {
+    calibrate(
+        s,
+        &s.calibrations[0],
+        measured,
+        &StandardPipeline,
+        &opts(cache),
+        &|_| {},
+    )
+}
+
 /// The bundled data file is what the model at k = 150 MPa writes.
 #[test]
 fn bundled_film_is_the_model_at_k_150() {
@@ -121,15 +137,7 @@ fn calibration_recovers_the_bone_modulus_and_reruns_from_cache() {
     assert_eq!((cal.fits[0].low, cal.fits[0].high), (30e6, 400e6));
 
     let t = std::time::Instant::now();
-    let r = calibrate(
-        &s,
-        cal,
-        &measured,
-        &StandardPipeline,
-        &opts(&cache),
-        &|_| {},
-    )
-    .unwrap();
+    let r = fit(&s, &measured, &cache).unwrap();
     let first = t.elapsed().as_secs_f64();
     let k = r.best[0];
     let se = r.standard_error.as_ref().map(|v| v[0]);
@@ -156,15 +164,7 @@ fn calibration_recovers_the_bone_modulus_and_reruns_from_cache() {
     assert!((area.best - area.measured).abs() < 0.01 * area.measured);
     assert!((area.start - area.measured).abs() > 0.02 * area.measured);
 
-    let again = calibrate(
-        &s,
-        cal,
-        &measured,
-        &StandardPipeline,
-        &opts(&cache),
-        &|_| {},
-    )
-    .unwrap();
+    let again = fit(&s, &measured, &cache).unwrap();
     assert!(again.trajectory.iter().all(|e| e.computed == 0));
     let mut same = r.clone();
     for e in &mut same.trajectory {
@@ -181,16 +181,7 @@ fn ccc_objective_and_bad_data() {
     let measured = film_of(&study(&truth_source()), &dir.path().join("truth"));
     let src = source().replace("objective = rms", "objective = one_minus_ccc");
     let s = study(&src);
-    let cal = &s.calibrations[0];
-    let r = calibrate(
-        &s,
-        cal,
-        &measured,
-        &StandardPipeline,
-        &opts(&cache),
-        &|_| {},
-    )
-    .unwrap();
+    let r = fit(&s, &measured, &cache).unwrap();
     eprintln!("ccc: k = {:.3} MPa", r.best[0] * 1e-6);
     assert!(
         (r.best[0] - 150e6).abs() < 0.03 * 150e6,
@@ -203,9 +194,7 @@ fn ccc_objective_and_bad_data() {
     let mut wrong = measured.clone();
     let c = wrong.cases.remove("intact/flex10").unwrap();
     wrong.cases.insert("intact/flex15".into(), c);
-    let e = calibrate(&s, cal, &wrong, &StandardPipeline, &opts(&cache), &|_| {})
-        .unwrap_err()
-        .to_string();
+    let e = fit(&s, &wrong, &cache).unwrap_err().to_string();
     assert!(e.contains("unknown case `intact/flex15`"), "{e}");
     assert!(e.contains("intact/flex10"), "{e}");
     // a metric the model does not produce
@@ -216,9 +205,7 @@ fn ccc_objective_and_bad_data() {
         .unwrap()
         .scalars
         .insert("stiffness".into(), 1.0);
-    let e = calibrate(&s, cal, &wrong, &StandardPipeline, &opts(&cache), &|_| {})
-        .unwrap_err()
-        .to_string();
+    let e = fit(&s, &wrong, &cache).unwrap_err().to_string();
     assert!(e.contains("no metric `stiffness`"), "{e}");
 }
 
