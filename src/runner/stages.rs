@@ -1111,14 +1111,108 @@ pub fn hip_facets(up: &HipMeshPayload, modulus: f64) -> Result<Vec<crate::dea::F
     Ok(facets)
 }
 
-/// The DEA solve of a hip case: rigid bones, cartilage springs.
+/// The femoral head of the DEA after the FE solve's positioning rule:
+/// translated by the seating `shift`, with the strain-free overlap that
+/// remains at each facet (keyed by the facet centre's bits) removed.
+struct SeatedHead<'g> {
+    head: FemoralHead<'g>,
+    shift: [f64; 3],
+    overlap: BTreeMap<[u64; 3], f64>,
+}
+
+impl crate::dea::Indenter for SeatedHead<'_> {
+    fn signed_distance(&self, x: [f64; 3], u: [f64; 3]) -> f64 {
+        let v = [0, 1, 2].map(|k| u[k] + self.shift[k]);
+        let off = self
+            .overlap
+            .get(&x.map(f64::to_bits))
+            .copied()
+            .unwrap_or(0.0);
+        self.head.signed_distance(x, v) + off
+    }
+}
+
+/// Seat the DEA femoral head as the FE solve seats the femur
+/// ([`crate::contact::NodeToSegment::seat`] then
+/// `adjust_initial_overclosure`): the translation t minimising
+/// Σ A (g + n·t)² over the facets opposite femoral cartilage (Gauss–Newton,
+/// repeated while it moves, at most 4 times; unconstrained directions left
+/// alone), then the overlap still left at each facet is removed strain-free.
+/// Returns the seated head, t and the largest removed overlap (mm).
+fn seat_femoral_head<'g>(
+    head: FemoralHead<'g>,
+    facets: &[crate::dea::Facet],
+    g: &hip::HipGeometry,
+) -> (SeatedHead<'g>, [f64; 3], f64) {
+    use crate::dea::Indenter;
+    let opposite: Vec<bool> = facets
+        .iter()
+        .map(|f| {
+            let r =
+                (f.centre[0] * f.centre[0] + f.centre[1] * f.centre[1] + f.centre[2] * f.centre[2])
+                    .sqrt();
+            r > 0.0 && g.femoral_cap.contains(f.centre.map(|x| x / r))
+        })
+        .collect();
+    let mut t = nalgebra::Vector3::<f64>::zeros();
+    for _ in 0..4 {
+        let mut a = nalgebra::Matrix3::<f64>::zeros();
+        let mut b = nalgebra::Vector3::<f64>::zeros();
+        for (f, _) in facets.iter().zip(&opposite).filter(|(_, o)| **o) {
+            let n = nalgebra::Vector3::from(f.normal);
+            let gap = head.signed_distance(f.centre, [t[0], t[1], t[2]]);
+            a += f.area * n * n.transpose();
+            b -= f.area * gap * n;
+        }
+        let eig = a.symmetric_eigen();
+        let lmax = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if lmax == 0.0 {
+            break;
+        }
+        let mut dt = nalgebra::Vector3::<f64>::zeros();
+        for i in 0..3 {
+            let l = eig.eigenvalues[i];
+            if l > 1e-6 * lmax {
+                let v = eig.eigenvectors.column(i);
+                dt += v * (v.dot(&b) / l);
+            }
+        }
+        t += dt;
+        if dt.norm() <= 1e-9 * (1.0 + t.norm()) {
+            break;
+        }
+    }
+    let shift = [t[0], t[1], t[2]];
+    let mut overlap = BTreeMap::new();
+    let mut worst = 0.0f64;
+    for f in facets {
+        let gap = head.signed_distance(f.centre, shift);
+        if gap < 0.0 {
+            worst = worst.max(-gap);
+            overlap.insert(f.centre.map(f64::to_bits), -gap);
+        }
+    }
+    (
+        SeatedHead {
+            head,
+            shift,
+            overlap,
+        },
+        shift,
+        worst,
+    )
+}
+
+/// The DEA solve of a hip case: rigid bones, cartilage springs; the
+/// femoral head positioned by the FE solve's seating rule.
 pub fn compute_hip_dea(up: &HipMeshPayload, r: &HipSolveRecipe) -> Result<Product, StageError> {
     let facets = hip_facets(up, r.dea.modulus)?;
     let g = rebuild_geometry(&up.geometry).map_err(|e| fail(Stage::Solve, e.message))?;
     let head = FemoralHead {
         surface: &g.femoral_articular,
     };
-    let sol = crate::dea::solve(&facets, &head, r.force, r.dea.tolerance)
+    let (seated, seat, overlap) = seat_femoral_head(head, &facets, &g);
+    let sol = crate::dea::solve(&facets, &seated, r.force, r.dea.tolerance)
         .map_err(|e| fail(Stage::Solve, e))?;
     let t = r.dea.threshold;
     let (mut area, mut load, mut peak, mut ap, mut w) = (0.0, 0.0, 0.0f64, 0.0, 0.0);
@@ -1153,6 +1247,8 @@ pub fn compute_hip_dea(up: &HipMeshPayload, r: &HipSolveRecipe) -> Result<Produc
             "constrained_modulus_mpa": r.dea.modulus,
             "facets": facets.len(),
             "femur_translation_mm": sol.translation,
+            "seat_mm": seat,
+            "initial_overlap_removed_mm": overlap,
             "newton_iterations": sol.iterations,
             "force_residual_n": sol.residual,
         }),
