@@ -452,6 +452,13 @@ fn run_calibrations(
     let mut ok = true;
     let base = file.parent().unwrap_or(Path::new("."));
     for cal in &s.calibrations {
+        if opts.only.is_some() {
+            println!(
+                "calibration `{}` skipped: --only runs a subset of the cases",
+                cal.name
+            );
+            continue;
+        }
         let data = base.join(&cal.measured);
         let measured = match diagnosis::measured::read_measured(&data) {
             Ok(m) => m,

@@ -124,8 +124,9 @@ fn read_measured_text(text: &str) -> Measured {
     read_measured(&f).unwrap()
 }
 
-/// From k = 100.5 MPa the fit recovers k = 150 MPa; a rerun solves nothing
-/// and reproduces the trajectory bit for bit.
+/// Searching [30, 400] MPa (the study itself says 100.5 MPa) the fit
+/// recovers k = 150 MPa; a rerun solves nothing and reproduces the
+/// trajectory bit for bit.
 #[test]
 fn calibration_recovers_the_bone_modulus_and_reruns_from_cache() {
     let dir = tempfile::tempdir().unwrap();
@@ -214,7 +215,7 @@ fn ccc_objective_and_bad_data() {
 fn calibrate_statement_errors() {
     let src = source().replace(
         "calibrate bone_k {\n    fit specimen.knee.bone_k in [30 MPa, 400 MPa]\n    objective = rms\n",
-        "calibrate bone_k {\n    fit specimen.knee.bone_kk in [30 MPa, 400 MPa]\n    fit material.cartilage.G in [3 MPa, 1 MPa]\n    fit mesh.element_size in [1, 2]\n    objective = rmse\n",
+        "calibrate bone_k {\n    fit specimen.knee.bone_kk in [30 MPa, 400 MPa]\n    fit material.cartilage.G in [3 MPa, 1 MPa]\n    fit mesh.element_size in [1, 2]\n    fit material.cartilage.K in [0 MPa, 20 MPa]\n    objective = rmse\n    cases = \"intact/[\"\n    measured = \"other.json\"\n",
     );
     let errs = check_source(&src).unwrap_err();
     let text: Vec<String> = errs.iter().map(|d| format!("{d:?}")).collect();
@@ -224,5 +225,8 @@ fn calibrate_statement_errors() {
     assert!(all.contains("bad bounds"), "{all}");
     assert!(all.contains("missing unit"), "{all}");
     assert!(all.contains("unknown objective"), "{all}");
-    assert!(errs.len() >= 4, "{all}");
+    assert!(all.contains("`K` must be positive"), "{all}");
+    assert!(all.contains("bad case pattern"), "{all}");
+    assert!(all.contains("field `measured` given twice"), "{all}");
+    assert!(errs.len() >= 7, "{all}");
 }

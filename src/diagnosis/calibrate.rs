@@ -68,14 +68,15 @@ pub struct Evaluation {
 pub struct Comparison {
     /// The case.
     pub case: String,
-    /// A metric name, or `map` for the pressure map (RMS residual over the
-    /// measured mean pressure, and CCC).
+    /// A metric name, or for the pressure map `map_rms_residual` (sensel RMS
+    /// residual over the measured mean pressure; ideal 0) and `map_ccc`
+    /// (ideal 1).
     pub quantity: String,
     /// The model's value at the start (bounds' centre), SI.
     pub start: f64,
     /// The model's value at the optimum, SI.
     pub best: f64,
-    /// The measured value, SI (for `map`: 0, the ideal residual).
+    /// The measured value, SI (for the map rows: the ideal value).
     pub measured: f64,
 }
 
@@ -101,7 +102,9 @@ pub struct CalibrationResult {
     /// Gauss–Newton standard errors, SI (`None` for `one_minus_ccc`, or
     /// when the residuals do not determine them).
     pub standard_error: Option<Vec<f64>>,
-    /// Whether every bracket shrank below the tolerance within the budget.
+    /// Whether the search ended by the tolerance (every bracket narrower,
+    /// and for several parameters a last cycle that moved none of them by
+    /// more), not by the evaluation budget.
     pub converged: bool,
     /// Every evaluation in order (the objective's trajectory).
     pub trajectory: Vec<Evaluation>,
@@ -130,11 +133,17 @@ pub fn calibrate(
     progress: &dyn Fn(&Evaluation),
 ) -> Result<CalibrationResult, CalibrationError> {
     let name = cal.name.clone();
-    let selected = runner::select_cases(study, cal.cases.as_deref()).map_err(|source| {
-        CalibrationError::Run {
+    let selected = runner::select_cases(study, cal.cases.as_deref()).map_err(|e| match e {
+        runner::RunError::NoCase { pattern, example } => CalibrationError::Mismatch {
+            name: name.clone(),
+            message: format!(
+                "`cases = \"{pattern}\"` matches no case of the study; cases are named like `{example}`"
+            ),
+        },
+        source => CalibrationError::Run {
             name: name.clone(),
             source,
-        }
+        },
     })?;
     let all: Vec<String> = crate::study::expand(study)
         .into_iter()
@@ -170,6 +179,21 @@ pub fn calibrate(
                     .map(String::as_str)
                     .collect::<Vec<_>>()
                     .join(", ")
+            ),
+        });
+    }
+    if let Some(c) = cases.iter().find(|c| {
+        measured.cases[*c]
+            .map
+            .as_ref()
+            .is_some_and(|m| m.origin.is_some() || m.rotation.is_some())
+    }) {
+        return Err(CalibrationError::Mismatch {
+            name,
+            message: format!(
+                "case `{c}` in {}: a map placed away from the nominal sensor (explicit origin or \
+                 rotation) is not supported; export it on the study's sensor grid",
+                measured.file
             ),
         });
     }
@@ -237,30 +261,38 @@ pub fn calibrate(
     };
 
     let p = cal.fits.len();
+    let budget = cal.max_evaluations;
     let mut u = vec![0.5; p];
     let start_key: Vec<u64> = u.iter().map(|x: &f64| x.to_bits()).collect();
     let start_objective = evaluate(&u, &mut trajectory, &mut outcomes)?;
     let mut best = start_objective;
-    let mut widths = vec![1.0f64; p];
-    let budget = cal.max_evaluations;
-    let mut cycle = 0;
-    'cycles: loop {
-        let before = best;
+    // how far each coordinate moved in the last cycle (unit coordinates)
+    let mut moved = vec![1.0f64; p];
+    let mut cut = false;
+    let mut narrow = true;
+    let mut settled = false;
+    let phi = 0.5 * (5f64.sqrt() - 1.0);
+    'search: for cycle in 0..if p == 1 { 1 } else { 6 } {
+        let mut moves = vec![0.0f64; p];
+        narrow = true;
         for k in 0..p {
-            if trajectory.len() >= budget {
-                break 'cycles;
-            }
-            // five-point scan of coordinate k around the current point,
-            // over the whole range on the first cycle, then around it
+            let start_k = u[k];
+            // five-point scan of coordinate k: the whole range on the first
+            // cycle, then a window around the current value that does not
+            // shrink below an eighth of the range
             let (lo, hi) = if cycle == 0 {
                 (0.0, 1.0)
             } else {
-                let w = (2.0 * widths[k]).min(1.0);
+                let w = (4.0 * moved[k]).clamp(0.125, 1.0);
                 ((u[k] - w / 2.0).max(0.0), (u[k] + w / 2.0).min(1.0))
             };
             let grid: Vec<f64> = (0..5).map(|i| lo + (hi - lo) * i as f64 / 4.0).collect();
             let mut values = Vec::with_capacity(5);
             for &g in &grid {
+                if trajectory.len() >= budget {
+                    cut = true;
+                    break 'search;
+                }
                 let mut v = u.clone();
                 v[k] = g;
                 values.push(evaluate(&v, &mut trajectory, &mut outcomes)?);
@@ -274,17 +306,24 @@ pub fn calibrate(
                 u[k] = grid[i];
             }
             // golden section on [a, b]
-            let phi = 0.5 * (5f64.sqrt() - 1.0);
-            let mut c = b - phi * (b - a);
-            let mut d = a + phi * (b - a);
             let at = |t: f64, u: &[f64]| {
                 let mut v = u.to_vec();
                 v[k] = t;
                 v
             };
+            if trajectory.len() + 2 > budget {
+                cut = true;
+                break 'search;
+            }
+            let mut c = b - phi * (b - a);
+            let mut d = a + phi * (b - a);
             let mut fc = evaluate(&at(c, &u), &mut trajectory, &mut outcomes)?;
             let mut fd = evaluate(&at(d, &u), &mut trajectory, &mut outcomes)?;
-            while b - a > cal.tolerance && trajectory.len() < budget {
+            while b - a > cal.tolerance {
+                if trajectory.len() >= budget {
+                    cut = true;
+                    break;
+                }
                 if fc <= fd {
                     b = d;
                     d = c;
@@ -305,15 +344,29 @@ pub fn calibrate(
                     u[k] = t;
                 }
             }
-            widths[k] = b - a;
+            narrow &= b - a <= cal.tolerance;
+            moves[k] = (u[k] - start_k).abs();
+            if cut {
+                break 'search;
+            }
         }
-        cycle += 1;
-        let settled = widths.iter().all(|w| *w <= cal.tolerance);
-        if p == 1 || (settled && before - best <= 1e-9 * before.abs().max(1e-300)) || cycle >= 4 {
+        moved = moves;
+        if cycle > 0 && moved.iter().all(|m| *m <= cal.tolerance) {
+            settled = true;
             break;
         }
     }
-    let converged = widths.iter().all(|w| *w <= cal.tolerance);
+    if !best.is_finite() {
+        let why = trajectory
+            .iter()
+            .find_map(|e| e.failure.clone())
+            .unwrap_or_else(|| "non-finite objective".into());
+        return Err(CalibrationError::Mismatch {
+            name,
+            message: format!("no evaluation gave a finite objective (first failure: {why})"),
+        });
+    }
+    let converged = !cut && narrow && (p == 1 || settled);
     let best_u = u.clone();
     let best_key: Vec<u64> = best_u.iter().map(|x| x.to_bits()).collect();
 
@@ -334,12 +387,24 @@ pub fn calibrate(
             // derivative with respect to the physical parameter
             let dx = from_unit(cal.fits[k].low, cal.fits[k].high, up[k])
                 - from_unit(cal.fits[k].low, cal.fits[k].high, dn[k]);
-            if ru.len() != r0.len() || rd.len() != r0.len() || dx == 0.0 {
+            // an optimum on a bound is constrained: no interior error
+            let on_bound = best_u[k] < h || best_u[k] > 1.0 - h;
+            if ru.len() != r0.len() || rd.len() != r0.len() || dx == 0.0 || on_bound {
                 jac.clear();
                 break;
             }
             jac.push(ru.iter().zip(rd).map(|(a, b)| (a - b) / dx).collect());
         }
+        // only residuals that carry information (sensels read zero by both
+        // the model and the film everywhere nearby do not)
+        let live: Vec<usize> = (0..r0.len())
+            .filter(|&i| r0[i] != 0.0 || jac.iter().any(|c| c[i] != 0.0))
+            .collect();
+        let jac: Vec<Vec<f64>> = jac
+            .iter()
+            .map(|c| live.iter().map(|&i| c[i]).collect())
+            .collect();
+        let r0: Vec<f64> = live.iter().map(|&i| r0[i]).collect();
         gauss_newton_error(&jac, &r0)
     } else {
         None
@@ -477,8 +542,9 @@ fn outcome(
         let m = c.metrics();
         let meas = &measured.cases[name];
         let mut r_case = Vec::new();
-        let n_scalars = meas.scalars.len().max(1) as f64;
-        for (k, &v) in &meas.scalars {
+        // as the diagnosis: zero scalars have no relative error
+        let n_scalars = meas.scalars.values().filter(|v| **v != 0.0).count().max(1) as f64;
+        for (k, &v) in meas.scalars.iter().filter(|(_, v)| **v != 0.0) {
             let Some(&model) = m.get(k) else {
                 return Err(CalibrationError::Mismatch {
                     name: cal.name.clone(),
@@ -487,8 +553,7 @@ fn outcome(
                     ),
                 });
             };
-            let scale = v.abs().max(1e-300);
-            r_case.push((model - v) / (scale * n_scalars.sqrt()));
+            r_case.push((model - v) / (v.abs() * n_scalars.sqrt()));
             values.push((name.clone(), k.clone(), model, v));
         }
         if let Some(map) = &meas.map {
@@ -510,7 +575,12 @@ fn outcome(
             }
             let active: Vec<f64> = map.values.iter().copied().filter(|v| *v > 0.0).collect();
             let n = active.len().max(1) as f64;
-            let p_bar = (active.iter().sum::<f64>() / n).max(1e-300);
+            // an empty film is scaled by 1 MPa (as the diagnosis does)
+            let p_bar = if active.is_empty() {
+                1e6
+            } else {
+                active.iter().sum::<f64>() / n
+            };
             let mut ss = 0.0;
             for (o, t) in model.iter().zip(&map.values) {
                 let r = (o - t) / (p_bar * n.sqrt());
@@ -531,6 +601,15 @@ fn outcome(
         }
         Objective::OneMinusCcc => 1.0 - cccs.iter().sum::<f64>() / cccs.len().max(1) as f64,
     };
+    if !objective.is_finite() {
+        return Ok(Outcome {
+            objective: f64::INFINITY,
+            residuals: Vec::new(),
+            values: Vec::new(),
+            computed,
+            failure: Some("the model gave a non-finite value".into()),
+        });
+    }
     Ok(Outcome {
         objective,
         residuals,

@@ -765,11 +765,31 @@ impl Checker {
         let mut cases = None;
         let mut max_evaluations = 40usize;
         let mut tolerance = 1e-3;
+        let mut seen: BTreeSet<&str> = BTreeSet::new();
         for f in &c.fields {
+            if !seen.insert(f.key.node.as_str()) {
+                self.err(
+                    Diagnostic::new(format!("field `{}` given twice", f.key.node), f.key.span)
+                        .expected("each field once")
+                        .hint("remove one of them"),
+                );
+                ok = false;
+                continue;
+            }
             let v = f.value.as_ref().map(|v| &v.node);
             match (f.key.node.as_str(), v) {
                 ("measured", Some(Value::Str(s))) => measured = Some(s.clone()),
-                ("cases", Some(Value::Str(s))) => cases = Some(s.clone()),
+                ("cases", Some(Value::Str(s))) => {
+                    if let Err(e) = globset::Glob::new(s) {
+                        self.err(
+                            Diagnostic::new(format!("bad case pattern `{s}`"), f.key.span)
+                                .expected(format!("a glob over case names ({})", e.kind()))
+                                .hint("for example `cases = \"intact/*\"`"),
+                        );
+                        ok = false;
+                    }
+                    cases = Some(s.clone());
+                }
                 ("objective", Some(Value::Ident(o))) if o == "rms" => objective = Objective::Rms,
                 ("objective", Some(Value::Ident(o))) if o == "one_minus_ccc" => {
                     objective = Objective::OneMinusCcc
@@ -796,10 +816,10 @@ impl Checker {
                         continue;
                     };
                     if k == "max_evaluations" {
-                        if !((3.0..=10_000.0).contains(&x) && x.fract() == 0.0) {
+                        if !((8.0..=10_000.0).contains(&x) && x.fract() == 0.0) {
                             self.err(
                                 Diagnostic::new("bad `max_evaluations`", q.number.span)
-                                    .expected("expected a whole number from 3 to 10000")
+                                    .expected("expected a whole number from 8 to 10000 (a scan of one parameter takes 8)")
                                     .hint("each evaluation solves the calibrated cases once"),
                             );
                             ok = false;
@@ -919,6 +939,24 @@ impl Checker {
                     Diagnostic::new("bad bounds", f.span)
                         .expected("expected `[LOW, HIGH]` with LOW < HIGH")
                         .hint("swap the bounds"),
+                );
+                ok = false;
+                continue;
+            }
+            if dim != Dimension::NONE && !may_be_zero(&target.field) && low <= 0.0 {
+                self.err(
+                    Diagnostic::new(format!("`{}` must be positive", target.field), f.span)
+                        .expected(format!("bounds greater than zero ({})", dim.name()))
+                        .hint("lengths, forces and moduli are magnitudes"),
+                );
+                ok = false;
+                continue;
+            }
+            if target.field == "nu" && !(-1.0 < low && high < 0.5) {
+                self.err(
+                    Diagnostic::new("Poisson ratio bounds out of range", f.span)
+                        .expected("expected -1 < LOW < HIGH < 0.5")
+                        .hint("for an incompressible neo-Hookean material write `incompressible`"),
                 );
                 ok = false;
                 continue;

@@ -129,7 +129,8 @@ pub struct Calibration {
     pub measured: String,
     /// Only cases whose name matches this glob take part (all measured cases by default).
     pub cases: Option<String>,
-    /// Evaluation budget (each evaluation solves the cases, through the cache).
+    /// Evaluation budget of the search (each evaluation solves the cases,
+    /// through the cache); the standard error adds two per parameter.
     pub max_evaluations: usize,
     /// Stop when the bracket of every parameter is narrower than this
     /// fraction of its bounds (log-width for positive bounds).
@@ -155,9 +156,11 @@ pub struct Fit {
 /// The objective a calibration minimises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Objective {
-    /// Root mean square of the relative errors: every measured scalar's
-    /// `(model − measured) / measured` and, per measured map, the sensel RMS
-    /// residual over the measured mean pressure of the active sensels.
+    /// The diagnosis's gap J: per case, the squared relative errors of the
+    /// non-zero measured scalars (scaled by 1/√M for M of them) plus the
+    /// squared sensel residuals over the measured mean pressure of the
+    /// active sensels (scaled by 1/√N for N of them); J is the root of the
+    /// mean over cases.
     Rms,
     /// `1 − CCC` of model and measured pressure maps, averaged over cases.
     OneMinusCcc,
