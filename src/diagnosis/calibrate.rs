@@ -261,101 +261,17 @@ pub fn calibrate(
     };
 
     let p = cal.fits.len();
-    let budget = cal.max_evaluations;
-    let mut u = vec![0.5; p];
-    let start_key: Vec<u64> = u.iter().map(|x: &f64| x.to_bits()).collect();
-    let start_objective = evaluate(&u, &mut trajectory, &mut outcomes)?;
-    let mut best = start_objective;
-    // how far each coordinate moved in the last cycle (unit coordinates)
-    let mut moved = vec![1.0f64; p];
-    let mut cut = false;
-    let mut narrow = true;
-    let mut settled = false;
-    let phi = 0.5 * (5f64.sqrt() - 1.0);
-    'search: for cycle in 0..if p == 1 { 1 } else { 6 } {
-        let mut moves = vec![0.0f64; p];
-        narrow = true;
-        for k in 0..p {
-            let start_k = u[k];
-            // five-point scan of coordinate k: the whole range on the first
-            // cycle, then a window around the current value that does not
-            // shrink below an eighth of the range
-            let (lo, hi) = if cycle == 0 {
-                (0.0, 1.0)
-            } else {
-                let w = (4.0 * moved[k]).clamp(0.125, 1.0);
-                ((u[k] - w / 2.0).max(0.0), (u[k] + w / 2.0).min(1.0))
-            };
-            let grid: Vec<f64> = (0..5).map(|i| lo + (hi - lo) * i as f64 / 4.0).collect();
-            let mut values = Vec::with_capacity(5);
-            for &g in &grid {
-                if trajectory.len() >= budget {
-                    cut = true;
-                    break 'search;
-                }
-                let mut v = u.clone();
-                v[k] = g;
-                values.push(evaluate(&v, &mut trajectory, &mut outcomes)?);
-            }
-            let i = (0..5)
-                .min_by(|&a, &b| values[a].total_cmp(&values[b]))
-                .unwrap_or(2);
-            let (mut a, mut b) = (grid[i.saturating_sub(1)], grid[(i + 1).min(4)]);
-            if values[i] < best {
-                best = values[i];
-                u[k] = grid[i];
-            }
-            // golden section on [a, b]
-            let at = |t: f64, u: &[f64]| {
-                let mut v = u.to_vec();
-                v[k] = t;
-                v
-            };
-            if trajectory.len() + 2 > budget {
-                cut = true;
-                break 'search;
-            }
-            let mut c = b - phi * (b - a);
-            let mut d = a + phi * (b - a);
-            let mut fc = evaluate(&at(c, &u), &mut trajectory, &mut outcomes)?;
-            let mut fd = evaluate(&at(d, &u), &mut trajectory, &mut outcomes)?;
-            while b - a > cal.tolerance {
-                if trajectory.len() >= budget {
-                    cut = true;
-                    break;
-                }
-                if fc <= fd {
-                    b = d;
-                    d = c;
-                    fd = fc;
-                    c = b - phi * (b - a);
-                    fc = evaluate(&at(c, &u), &mut trajectory, &mut outcomes)?;
-                } else {
-                    a = c;
-                    c = d;
-                    fc = fd;
-                    d = a + phi * (b - a);
-                    fd = evaluate(&at(d, &u), &mut trajectory, &mut outcomes)?;
-                }
-            }
-            for (t, f) in [(c, fc), (d, fd)] {
-                if f < best {
-                    best = f;
-                    u[k] = t;
-                }
-            }
-            narrow &= b - a <= cal.tolerance;
-            moves[k] = (u[k] - start_k).abs();
-            if cut {
-                break 'search;
-            }
-        }
-        moved = moves;
-        if cycle > 0 && moved.iter().all(|m| *m <= cal.tolerance) {
-            settled = true;
-            break;
-        }
-    }
+    let start_key: Vec<u64> = vec![0.5f64.to_bits(); p];
+    let found = {
+        let mut f = |u: &[f64]| -> Result<(f64, bool), CalibrationError> {
+            let before = trajectory.len();
+            let j = evaluate(u, &mut trajectory, &mut outcomes)?;
+            Ok((j, trajectory.len() > before))
+        };
+        search(p, cal.max_evaluations, cal.tolerance, &mut f)?
+    };
+    let (start_objective, best, converged) = (found.start_objective, found.best, found.converged);
+    let u = found.best_u;
     if !best.is_finite() {
         let why = trajectory
             .iter()
@@ -366,7 +282,6 @@ pub fn calibrate(
             message: format!("no evaluation gave a finite objective (first failure: {why})"),
         });
     }
-    let converged = !cut && narrow && (p == 1 || settled);
     let best_u = u.clone();
     let best_key: Vec<u64> = best_u.iter().map(|x| x.to_bits()).collect();
 
@@ -439,6 +354,142 @@ pub fn calibrate(
         converged,
         trajectory,
         comparisons,
+    })
+}
+
+/// The objective [`search`] minimises: value at unit coordinates, and
+/// whether it was a new evaluation.
+type SearchObjective<'a, E> = dyn FnMut(&[f64]) -> Result<(f64, bool), E> + 'a;
+
+/// What [`search`] found, in unit coordinates.
+#[derive(Debug, Clone, PartialEq)]
+struct Search {
+    start_objective: f64,
+    best_u: Vec<f64>,
+    best: f64,
+    converged: bool,
+}
+
+/// The bounded search of the module docs over `p` unit coordinates,
+/// starting at the centre: per coordinate a five-point scan (the whole
+/// range first, later a window around the current value of at least an
+/// eighth of the range), then golden section of the best bracket to
+/// `tolerance`; several coordinates cycle (at most six times) until a cycle
+/// moves none by more than `tolerance`. `f` returns the objective and
+/// whether it was a new evaluation (repeats are free); at most `budget` new
+/// ones are made.
+fn search<E>(
+    p: usize,
+    budget: usize,
+    tolerance: f64,
+    f: &mut SearchObjective<'_, E>,
+) -> Result<Search, E> {
+    let count = std::cell::Cell::new(0usize);
+    let mut eval = |u: &[f64]| -> Result<f64, E> {
+        let (j, new) = f(u)?;
+        if new {
+            count.set(count.get() + 1);
+        }
+        Ok(j)
+    };
+    let mut u = vec![0.5; p];
+    let start_objective = eval(&u)?;
+    let mut best = start_objective;
+    // how far each coordinate moved in the last cycle (unit coordinates)
+    let mut moved = vec![1.0f64; p];
+    let mut cut = false;
+    let mut narrow = true;
+    let mut settled = false;
+    let phi = 0.5 * (5f64.sqrt() - 1.0);
+    'search: for cycle in 0..if p == 1 { 1 } else { 6 } {
+        let mut moves = vec![0.0f64; p];
+        narrow = true;
+        for k in 0..p {
+            let start_k = u[k];
+            // five-point scan of coordinate k: the whole range on the first
+            // cycle, then a window around the current value that does not
+            // shrink below an eighth of the range
+            let (lo, hi) = if cycle == 0 {
+                (0.0, 1.0)
+            } else {
+                let w = (4.0 * moved[k]).clamp(0.125, 1.0);
+                ((u[k] - w / 2.0).max(0.0), (u[k] + w / 2.0).min(1.0))
+            };
+            let grid: Vec<f64> = (0..5).map(|i| lo + (hi - lo) * i as f64 / 4.0).collect();
+            let mut values = Vec::with_capacity(5);
+            for &g in &grid {
+                if count.get() >= budget {
+                    cut = true;
+                    break 'search;
+                }
+                let mut v = u.clone();
+                v[k] = g;
+                values.push(eval(&v)?);
+            }
+            let i = (0..5)
+                .min_by(|&a, &b| values[a].total_cmp(&values[b]))
+                .unwrap_or(2);
+            let (mut a, mut b) = (grid[i.saturating_sub(1)], grid[(i + 1).min(4)]);
+            if values[i] < best {
+                best = values[i];
+                u[k] = grid[i];
+            }
+            // golden section on [a, b]
+            let at = |t: f64, u: &[f64]| {
+                let mut v = u.to_vec();
+                v[k] = t;
+                v
+            };
+            if count.get() + 2 > budget {
+                cut = true;
+                break 'search;
+            }
+            let mut c = b - phi * (b - a);
+            let mut d = a + phi * (b - a);
+            let mut fc = eval(&at(c, &u))?;
+            let mut fd = eval(&at(d, &u))?;
+            while b - a > tolerance {
+                if count.get() >= budget {
+                    cut = true;
+                    break;
+                }
+                if fc <= fd {
+                    b = d;
+                    d = c;
+                    fd = fc;
+                    c = b - phi * (b - a);
+                    fc = eval(&at(c, &u))?;
+                } else {
+                    a = c;
+                    c = d;
+                    fc = fd;
+                    d = a + phi * (b - a);
+                    fd = eval(&at(d, &u))?;
+                }
+            }
+            for (t, f) in [(c, fc), (d, fd)] {
+                if f < best {
+                    best = f;
+                    u[k] = t;
+                }
+            }
+            narrow &= b - a <= tolerance;
+            moves[k] = (u[k] - start_k).abs();
+            if cut {
+                break 'search;
+            }
+        }
+        moved = moves;
+        if cycle > 0 && moved.iter().all(|m| *m <= tolerance) {
+            settled = true;
+            break;
+        }
+    }
+    Ok(Search {
+        start_objective,
+        best_u: u,
+        best,
+        converged: !cut && narrow && (p == 1 || settled),
     })
 }
 
@@ -629,6 +680,49 @@ mod tests {
         assert!((from_unit(10.0, 1000.0, 0.5) - 100.0).abs() < 1e-12);
         assert!((from_unit(10.0, 1000.0, 1.0) - 1000.0).abs() < 1e-9);
         assert_eq!(from_unit(-2.0, 2.0, 0.25), -1.0);
+    }
+
+    fn run_search(p: usize, budget: usize, f: impl Fn(&[f64]) -> f64) -> (Search, usize) {
+        let mut seen = std::collections::BTreeSet::new();
+        let mut n = 0;
+        let mut g = |u: &[f64]| -> Result<(f64, bool), ()> {
+            let new = seen.insert(u.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+            n += usize::from(new);
+            Ok((f(u), new))
+        };
+        let s = search(p, budget, 1e-3, &mut g).unwrap();
+        (s, n)
+    }
+
+    #[test]
+    fn search_finds_a_one_dimensional_minimum_within_the_tolerance() {
+        let (s, n) = run_search(1, 40, |u| (u[0] - 0.3137).powi(2));
+        assert!((s.best_u[0] - 0.3137).abs() < 1e-3, "{:?}", s);
+        assert!(s.converged && n <= 40);
+        assert_eq!(s.start_objective, (0.5f64 - 0.3137).powi(2));
+    }
+
+    /// Two coupled coordinates (a tilted valley): later cycles must still
+    /// move the coordinates by more than the tolerance.
+    #[test]
+    fn search_follows_a_coupled_valley_in_two_dimensions() {
+        let f = |u: &[f64]| (u[0] + u[1] - 1.3).powi(2) + 0.1 * (u[0] - u[1] - 0.1).powi(2);
+        let (s, n) = run_search(2, 400, f);
+        assert!(
+            (s.best_u[0] - 0.7).abs() < 0.02 && (s.best_u[1] - 0.6).abs() < 0.02,
+            "{s:?} after {n}"
+        );
+        assert!(s.best < 1e-4, "{s:?}");
+    }
+
+    #[test]
+    fn search_respects_the_budget_and_reports_it() {
+        let (s, n) = run_search(2, 12, |u| (u[0] - 0.2).powi(2) + (u[1] - 0.9).powi(2));
+        assert!(n <= 12, "{n}");
+        assert!(!s.converged);
+        // every evaluation failed: nothing finite to report
+        let (s, _) = run_search(1, 40, |_| f64::INFINITY);
+        assert!(!s.best.is_finite());
     }
 
     /// r = a·x − t with known noise: the standard error of the slope fit
