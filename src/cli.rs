@@ -510,7 +510,11 @@ fn run_calibrations(
             run_log.with_extension("").display(),
             cal.name
         ));
-        match record::write_json_atomic(&out, &json) {
+        let text = format!(
+            "{}\n",
+            serde_json::to_string_pretty(&json).unwrap_or_default()
+        );
+        match report::paraview::write_atomic(&out, text.as_bytes()) {
             Ok(()) => println!("calibration: {}", out.display()),
             Err(e) => eprintln!("warning: could not write {}: {e}", out.display()),
         }

@@ -325,6 +325,30 @@ fn ray_triangle(p: &Vec3, d: &Vec3, a: &Vec3, b: &Vec3, c: &Vec3) -> Option<f64>
     Some(e2.dot(&q) / det)
 }
 
+/// The translation t solving the seating normal equations `A t = b`
+/// (`A = Σ w n nᵀ`) in the directions the gaps constrain: eigen-directions
+/// with eigenvalue ≤ 1e-6 of the largest are left alone. `None` when `A`
+/// is zero (nothing paired).
+pub fn least_squares_translation(
+    a: &nalgebra::Matrix3<f64>,
+    b: &nalgebra::Vector3<f64>,
+) -> Option<nalgebra::Vector3<f64>> {
+    let eig = a.symmetric_eigen();
+    let lmax = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if lmax == 0.0 {
+        return None;
+    }
+    let mut t = nalgebra::Vector3::zeros();
+    for i in 0..3 {
+        let l = eig.eigenvalues[i];
+        if l > 1e-6 * lmax {
+            let v = eig.eigenvectors.column(i);
+            t += v * (v.dot(b) / l);
+        }
+    }
+    Some(t)
+}
+
 /// Gaps up to this fraction of the pattern margin (about half an edge)
 /// count as touching for the tangent (round-off of the pre-contact closure).
 const TOUCH: f64 = 1e-9;
@@ -527,19 +551,9 @@ impl NodeToSegment {
                     b -= w * h.gap * h.normal;
                 }
             }
-            let eig = a.symmetric_eigen();
-            let lmax = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            if lmax == 0.0 {
+            let Some(t) = least_squares_translation(&a, &b) else {
                 break;
-            }
-            let mut t = Vec3::zeros();
-            for i in 0..3 {
-                let l = eig.eigenvalues[i];
-                if l > 1e-6 * lmax {
-                    let v = eig.eigenvectors.column(i);
-                    t += v * (v.dot(&b) / l);
-                }
-            }
+            };
             total += t;
             let old = self.shift.as_ref().map_or([0.0; 3], |s| s.1);
             self.set_rigid_shift(&nodes, [old[0] + t[0], old[1] + t[1], old[2] + t[2]])?;

@@ -227,16 +227,15 @@ pub fn calibrate(
             .collect()
     };
 
-    let mut memo: BTreeMap<Vec<u64>, f64> = BTreeMap::new();
     let mut trajectory: Vec<Evaluation> = Vec::new();
     let mut outcomes: BTreeMap<Vec<u64>, Outcome> = BTreeMap::new();
-    let mut evaluate = |u: &[f64],
-                        trajectory: &mut Vec<Evaluation>,
-                        outcomes: &mut BTreeMap<Vec<u64>, Outcome>|
+    let evaluate = |u: &[f64],
+                    trajectory: &mut Vec<Evaluation>,
+                    outcomes: &mut BTreeMap<Vec<u64>, Outcome>|
      -> Result<f64, CalibrationError> {
         let key: Vec<u64> = u.iter().map(|x| x.to_bits()).collect();
-        if let Some(&j) = memo.get(&key) {
-            return Ok(j);
+        if let Some(o) = outcomes.get(&key) {
+            return Ok(o.objective);
         }
         let x = map_u(u);
         let s = with_params(study, cal, &x);
@@ -254,7 +253,6 @@ pub fn calibrate(
         };
         progress(&e);
         trajectory.push(e);
-        memo.insert(key.clone(), o.objective);
         let j = o.objective;
         outcomes.insert(key, o);
         Ok(j)

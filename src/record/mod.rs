@@ -273,28 +273,6 @@ pub fn write_mcap(path: &Path, messages: &[(String, Value)]) -> Result<(), Recor
     Ok(())
 }
 
-/// Write `value` as pretty JSON to `path` via a temporary file and a
-/// rename, so a crash never leaves a half-written file.
-pub fn write_json_atomic(path: &Path, value: &Value) -> Result<(), RecordError> {
-    let io = |source| RecordError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".partial-")
-        .suffix(".json")
-        .tempfile_in(dir)
-        .map_err(io)?;
-    let text = serde_json::to_string_pretty(value).expect("JSON value serialises");
-    tmp.write_all(text.as_bytes()).map_err(io)?;
-    tmp.write_all(b"\n").map_err(io)?;
-    tmp.as_file().sync_all().map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
-}
-
 /// Read every message of an MCAP run log.
 pub fn read_mcap(path: &Path) -> Result<Vec<LoggedMessage>, RecordError> {
     let bytes = std::fs::read(path).map_err(|source| RecordError::Io {

@@ -526,13 +526,7 @@ pub fn compute_knee(
     let max_penetration = res.iter().map(|r| r.max_penetration).fold(0.0, f64::max);
     let max_nodal_pressure = res.iter().map(|r| r.max_pressure).fold(0.0, f64::max);
     let contact_force = total[2];
-    if (contact_force - recipe.force).abs() > super::stages::FORCE_BALANCE * recipe.force {
-        return Err(err(format!(
-            "contact carries {contact_force:.6} N of the applied {:.6} N: the femur is not held \
-             by contact at the end (the force-control spring carries the rest)",
-            recipe.force
-        )));
-    }
+    super::stages::check_force_balance(contact_force, recipe.force)?;
     let a = area[0] + area[1];
     let mut m = Metrics::new();
     m.insert("contact_area".into(), a * 1e-6);

@@ -992,6 +992,21 @@ pub struct HipSolveRecipe {
 /// caches nothing) instead of reporting a load the joint did not carry.
 pub const FORCE_BALANCE: f64 = 1e-4;
 
+/// Fail a contact solve whose contact force (N) does not carry the applied
+/// load (N) to [`FORCE_BALANCE`].
+pub fn check_force_balance(contact: f64, applied: f64) -> Result<(), StageError> {
+    if (contact - applied).abs() > FORCE_BALANCE * applied {
+        return Err(StageError {
+            stage: Stage::Solve.name().into(),
+            message: format!(
+                "contact carries {contact:.6} N of the applied {applied:.6} N: the femur is not \
+                 held by contact at the end (the force-control spring carries the rest)"
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// DEA parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DeaSettings {
@@ -1164,19 +1179,9 @@ fn seat_femoral_head<'g>(
             a += f.area * n * n.transpose();
             b -= f.area * gap * n;
         }
-        let eig = a.symmetric_eigen();
-        let lmax = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if lmax == 0.0 {
+        let Some(dt) = crate::contact::least_squares_translation(&a, &b) else {
             break;
-        }
-        let mut dt = nalgebra::Vector3::<f64>::zeros();
-        for i in 0..3 {
-            let l = eig.eigenvalues[i];
-            if l > 1e-6 * lmax {
-                let v = eig.eigenvectors.column(i);
-                dt += v * (v.dot(&b) / l);
-            }
-        }
+        };
         t += dt;
         if dt.norm() <= 1e-9 * (1.0 + t.norm()) {
             break;
@@ -1488,16 +1493,7 @@ pub fn compute_hip_fe(
         "newton_iterations".into(),
         sol.history.iterations.len() as f64,
     );
-    let (fcn, fan) = (m["contact_force"], m["applied_force"]);
-    if (fcn - fan).abs() > FORCE_BALANCE * fan {
-        return Err(StageError {
-            stage: Stage::Solve.name().into(),
-            message: format!(
-                "contact carries {fcn:.6} N of the applied {fan:.6} N: the femur is not held by \
-                 contact at the end (the force-control spring carries the rest)"
-            ),
-        });
-    }
+    check_force_balance(m["contact_force"], m["applied_force"])?;
     let faces_p: Vec<(usize, f64)> = first
         .master
         .iter()
