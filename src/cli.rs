@@ -724,20 +724,7 @@ fn export(
 }
 
 fn knee_cases(s: &Study) -> Result<Vec<(String, crate::runner::knee::KneeRecipe)>, String> {
-    study::expand(s)
-        .iter()
-        .map(|c| {
-            if c.specimen.kind != "synthetic_knee" {
-                return Err(format!(
-                    "error: case `{}`: diagnosis needs synthetic_knee cases",
-                    c.name
-                ));
-            }
-            crate::runner::knee::knee_recipe(c)
-                .map(|r| (c.name.clone(), r))
-                .map_err(|e| format!("error: case `{}`: {e}", c.name))
-        })
-        .collect()
+    diagnosis::knee_cases_of_study(s).map_err(|e| format!("error: {e}"))
 }
 
 fn diagnose(
@@ -751,31 +738,34 @@ fn diagnose(
     let started = now_unix();
     let (source, s) = load(file)?;
     let data = diagnosis::measured::read_measured(measured).map_err(|e| e.to_string())?;
-    let model = diagnosis::forward::KneeDeaForward::new(
-        knee_cases(&s)?,
-        crate::dea::knee::KneeDeaOptions::default(),
-        6,
-    )
-    .map_err(|e| format!("error: {e}"))?;
+    let dea = crate::dea::knee::KneeDeaOptions::default();
+    let subsamples = 6;
+    let model = diagnosis::forward::KneeDeaForward::new(knee_cases(&s)?, dea, subsamples)
+        .map_err(|e| format!("error: {e}"))?;
+    let candidates = diagnosis::candidates_of_study(&s, dea, subsamples);
     for n in &only {
-        if diagnosis::effects::effect(n).is_none() {
-            let names = diagnosis::effects::LIBRARY.iter().map(|e| e.name);
+        if !candidates.iter().any(|c| c.name() == n) {
+            let names = candidates.iter().map(|c| c.name());
             let hint = crate::language::diagnostic::did_you_mean(n, names).unwrap_or_default();
-            return Err(format!("error: unknown effect `{n}` {hint}"));
+            return Err(format!(
+                "error: unknown effect `{n}` (not in the library nor a `candidate` of the study) {hint}"
+            ));
         }
     }
     let opts = diagnosis::DiagnosisOptions {
         only,
         ..Default::default()
     };
-    let d = diagnosis::diagnose(&model, &data, &opts).map_err(|e| format!("error: {e}"))?;
+    let d = diagnosis::diagnose_with(&model, &data, &candidates, &opts)
+        .map_err(|e| format!("error: {e}"))?;
     print!("{}", d.to_text());
     if let Some(j) = json {
         let text = serde_json::to_string_pretty(&d).map_err(|e| format!("error: {e}"))?;
         std::fs::write(j, text).map_err(|e| format!("error: cannot write {}: {e}", j.display()))?;
     }
     if let Some(dir) = png {
-        diagnosis::write_maps(&d, &data, &model, dir).map_err(|e| format!("error: {e}"))?;
+        diagnosis::write_maps(&d, &data, &model, &candidates, dir)
+            .map_err(|e| format!("error: {e}"))?;
     }
     let log = record::new_run_path(&runs_dir.join(&s.name), started).with_extension("");
     let log = PathBuf::from(format!("{}-diagnosis.mcap", log.display()));

@@ -16,7 +16,7 @@
 use super::measured::{Measured, MeasuredErrors};
 use crate::measure::sensor;
 use crate::runner::{self, Pipeline, RunOptions, Status, cache::Cache};
-use crate::study::{Calibration, Objective, Param, Study};
+use crate::study::{Calibration, Objective, Study};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -238,7 +238,7 @@ pub fn calibrate(
             return Ok(o.objective);
         }
         let x = map_u(u);
-        let s = with_params(study, cal, &x);
+        let s = study.with_values(&cal.fits, &x);
         let report =
             runner::run(&s, pipeline, &run_opts).map_err(|source| CalibrationError::Run {
                 name: cal.name.clone(),
@@ -516,28 +516,6 @@ fn from_unit(low: f64, high: f64, u: f64) -> f64 {
     } else {
         low + (high - low) * u
     }
-}
-
-/// The study with the calibration's parameters set to `x` (SI).
-fn with_params(study: &Study, cal: &Calibration, x: &[f64]) -> Study {
-    let mut s = study.clone();
-    s.calibrations.clear();
-    for (f, &v) in cal.fits.iter().zip(x) {
-        let t = &f.target;
-        let entity = match t.collection.as_str() {
-            "mesh" => Some(&mut s.mesh),
-            "solver" => Some(&mut s.solver),
-            "specimen" => s.specimens.iter_mut().find(|e| e.name == t.entity),
-            "material" => s.materials.iter_mut().find(|e| e.name == t.entity),
-            "variant" => s.variants.iter_mut().find(|e| e.name == t.entity),
-            "load" => s.loads.iter_mut().find(|e| e.name == t.entity),
-            _ => None,
-        };
-        if let Some(e) = entity {
-            e.params.insert(t.field.clone(), Param::Number(v, f.dim));
-        }
-    }
-    s
 }
 
 /// The sensor grid `(rows, cols, pitch)` of a knee study (the film every

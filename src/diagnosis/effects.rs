@@ -1,8 +1,12 @@
 //! The candidate-effect library: each effect is a declared augmentation of
 //! the base forward model with bounded parameters.
 
-use crate::dea::knee::KneeDeaAdjust;
+use super::DiagnosisError;
+use super::forward::{ForwardModel, KneeDeaForward, Observation};
+use crate::dea::knee::{KneeDeaAdjust, KneeDeaOptions};
+use crate::study::{CandidateEffect, Study};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 
 /// How the sensor reading is formed from the contact pressure field.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -55,12 +59,12 @@ impl Augment {
 }
 
 /// One bounded parameter of an effect (in its display unit).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Param {
     /// Name, e.g. `dx`.
-    pub name: &'static str,
+    pub name: Cow<'static, str>,
     /// Display unit (`mm`, `deg`, `MPa`, or empty for factors).
-    pub unit: &'static str,
+    pub unit: Cow<'static, str>,
     /// Lower bound.
     pub lo: f64,
     /// Upper bound.
@@ -88,8 +92,8 @@ pub struct Effect {
 
 const fn p(name: &'static str, unit: &'static str, lo: f64, hi: f64, base: f64) -> Param {
     Param {
-        name,
-        unit,
+        name: Cow::Borrowed(name),
+        unit: Cow::Borrowed(unit),
         lo,
         hi,
         base,
@@ -99,8 +103,8 @@ const fn p(name: &'static str, unit: &'static str, lo: f64, hi: f64, base: f64) 
 
 const fn scale(name: &'static str, lo: f64, hi: f64) -> Param {
     Param {
-        name,
-        unit: "",
+        name: Cow::Borrowed(name),
+        unit: Cow::Borrowed(""),
         lo,
         hi,
         base: 1.0,
@@ -245,4 +249,154 @@ impl Param {
             self.lo + s * (self.hi - self.lo)
         }
     }
+}
+
+/// What a candidate is at some parameter values: an augmentation of the
+/// base forward model, or a forward model of its own (a declared
+/// candidate's modified study).
+pub enum Setting {
+    /// The base model with this augmentation.
+    Augment(Augment),
+    /// Another model of the same cases (no augmentation).
+    Model(Box<dyn ForwardModel + Send>),
+}
+
+impl Setting {
+    /// Predicted observation of case `i` (`base`: the diagnosis's model).
+    pub fn predict(
+        &self,
+        base: &dyn ForwardModel,
+        i: usize,
+    ) -> Result<Observation, DiagnosisError> {
+        match self {
+            Setting::Augment(a) => base.predict(i, a),
+            Setting::Model(m) => m.predict(i, &Augment::default()),
+        }
+    }
+}
+
+/// A candidate effect of a diagnosis: one of the library's, or one the
+/// study declares (`candidate NAME { fit ... }`).
+pub enum Candidate<'a> {
+    /// A library effect (an [`Augment`] of the base model).
+    Library(&'static Effect),
+    /// A study's candidate: the study re-modelled with its parameters set.
+    Declared(Declared<'a>),
+}
+
+/// A study's declared candidate, ready to evaluate with the knee DEA.
+pub struct Declared<'a> {
+    effect: &'a CandidateEffect,
+    study: &'a Study,
+    params: Vec<Param>,
+    /// Display value × factor = SI.
+    factors: Vec<f64>,
+    opts: KneeDeaOptions,
+    subsamples: usize,
+}
+
+impl<'a> Declared<'a> {
+    /// Candidate `effect` of `study`, modelled by the knee DEA with `opts`
+    /// and `subsamples` (the base model's settings). Parameters show in
+    /// their dimension's display unit (MPa, mm, deg, N); both bounds
+    /// positive: searched in log space.
+    pub fn new(
+        effect: &'a CandidateEffect,
+        study: &'a Study,
+        opts: KneeDeaOptions,
+        subsamples: usize,
+    ) -> Self {
+        let mut params = Vec::new();
+        let mut factors = Vec::new();
+        for (f, &b) in effect.fits.iter().zip(&effect.base) {
+            let (unit, factor) = f.dim.display_unit();
+            params.push(Param {
+                name: Cow::Owned(f.target.to_string()),
+                unit: Cow::Borrowed(unit),
+                lo: f.low / factor,
+                hi: f.high / factor,
+                base: b / factor,
+                log: f.low > 0.0,
+            });
+            factors.push(factor);
+        }
+        Self {
+            effect,
+            study,
+            params,
+            factors,
+            opts,
+            subsamples,
+        }
+    }
+}
+
+impl Candidate<'_> {
+    /// Its name.
+    pub fn name(&self) -> &str {
+        match self {
+            Candidate::Library(e) => e.name,
+            Candidate::Declared(d) => &d.effect.name,
+        }
+    }
+
+    /// What it models.
+    pub fn doc(&self) -> &str {
+        match self {
+            Candidate::Library(e) => e.doc,
+            Candidate::Declared(d) => &d.effect.doc,
+        }
+    }
+
+    /// Its parameters (display units).
+    pub fn params(&self) -> &[Param] {
+        match self {
+            Candidate::Library(e) => e.params,
+            Candidate::Declared(d) => &d.params,
+        }
+    }
+
+    /// Only meaningful when some case has a graft or pin.
+    pub fn needs_fill(&self) -> bool {
+        matches!(self, Candidate::Library(e) if e.needs_fill)
+    }
+
+    /// Declared by the study (not the library).
+    pub fn is_declared(&self) -> bool {
+        matches!(self, Candidate::Declared(_))
+    }
+
+    /// The model at parameter values `v` (display units). A declared
+    /// candidate's model must have the base model's cases (`names`).
+    pub fn setting(&self, v: &[f64], names: &[String]) -> Result<Setting, DiagnosisError> {
+        match self {
+            Candidate::Library(e) => Ok(Setting::Augment(e.augment(v))),
+            Candidate::Declared(d) => {
+                let x: Vec<f64> = v.iter().zip(&d.factors).map(|(v, f)| v * f).collect();
+                let s = d.study.with_values(&d.effect.fits, &x);
+                let cases = super::knee_cases_of_study(&s)?;
+                if cases.len() != names.len() || cases.iter().zip(names).any(|(c, n)| c.0 != *n) {
+                    return Err(DiagnosisError::Input(format!(
+                        "candidate `{}` changes the study's cases",
+                        d.effect.name
+                    )));
+                }
+                Ok(Setting::Model(Box::new(KneeDeaForward::lazy(
+                    cases,
+                    d.opts,
+                    d.subsamples,
+                )?)))
+            }
+        }
+    }
+
+    /// Base parameter values (no effect).
+    pub fn base(&self) -> Vec<f64> {
+        self.params().iter().map(|p| p.base).collect()
+    }
+}
+
+/// The library's effects as candidates.
+pub fn library() -> Vec<Candidate<'static>> {
+    LIBRARY.iter().map(Candidate::Library).collect()
 }

@@ -13,7 +13,7 @@ use crate::measure::sensor::{SensorMap, SensorSpec};
 use crate::runner::knee::{KneeRecipe, default_sensor};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// What the sensor reports for one case.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -53,13 +53,30 @@ pub struct KneeDeaForward {
     ap_divide: f64,
     subsamples: usize,
     geometry: Mutex<BTreeMap<(usize, i64), Arc<KneeDeaGeometry>>>,
-    base: Vec<KneeDeaSolution>,
+    /// Base solutions, solved on first use.
+    base: Vec<OnceLock<KneeDeaSolution>>,
 }
 
 impl KneeDeaForward {
     /// Build from named recipes (all of the same specimen: one sensor).
-    /// Samples and solves every base case (in parallel, ordered).
+    /// Samples and solves every base case (in parallel), so a case that
+    /// cannot be solved is an error here.
     pub fn new(
+        cases: Vec<(String, KneeRecipe)>,
+        opts: KneeDeaOptions,
+        subsamples: usize,
+    ) -> Result<Self, DiagnosisError> {
+        let me = Self::lazy(cases, opts, subsamples)?;
+        (0..me.recipes.len())
+            .into_par_iter()
+            .try_for_each(|i| me.base_solution(i).map(|_| ()))?;
+        Ok(me)
+    }
+
+    /// As [`Self::new`], but each case is sampled and solved only when a
+    /// prediction first needs it (a diagnosis candidate's model, of which
+    /// only the fit cases may be asked for).
+    pub fn lazy(
         cases: Vec<(String, KneeRecipe)>,
         opts: KneeDeaOptions,
         subsamples: usize,
@@ -77,7 +94,8 @@ impl KneeDeaForward {
         let midline = 0.5 * ((m.centre_x + m.semi_ml) + (l.centre_x - l.semi_ml)) * 1e-3;
         let ap_divide = 0.5 * (m.centre_y + l.centre_y) * 1e-3;
         let (names, recipes): (Vec<_>, Vec<_>) = cases.into_iter().unzip();
-        let mut me = Self {
+        let n = recipes.len();
+        Ok(Self {
             names,
             recipes,
             opts,
@@ -86,18 +104,20 @@ impl KneeDeaForward {
             ap_divide,
             subsamples: subsamples.max(1),
             geometry: Mutex::new(BTreeMap::new()),
-            base: Vec::new(),
-        };
-        let base: Result<Vec<_>, _> = (0..me.recipes.len())
-            .into_par_iter()
-            .map(|i| {
-                let g = me.geometry_at(i, 0)?;
-                solve_knee_dea(&g, &me.recipes[i], &Default::default(), &me.opts)
-                    .map_err(|e| DiagnosisError::Model(format!("{}: {e}", me.names[i])))
-            })
-            .collect();
-        me.base = base?;
-        Ok(me)
+            base: (0..n).map(|_| OnceLock::new()).collect(),
+        })
+    }
+
+    /// The base solution of case `i`, solved once.
+    fn base_solution(&self, i: usize) -> Result<&KneeDeaSolution, DiagnosisError> {
+        if let Some(b) = self.base[i].get() {
+            return Ok(b);
+        }
+        let g = self.geometry_at(i, 0)?;
+        let sol = solve_knee_dea(&g, &self.recipes[i], &Default::default(), &self.opts)
+            .map_err(|e| DiagnosisError::Model(format!("{}: {e}", self.names[i])))?;
+        // a racing thread may have set it first: the same deterministic value
+        Ok(self.base[i].get_or_init(|| sol))
     }
 
     fn geometry_at(&self, i: usize, step: i64) -> Result<Arc<KneeDeaGeometry>, DiagnosisError> {
@@ -127,7 +147,7 @@ impl KneeDeaForward {
         a: &Augment,
     ) -> Result<std::borrow::Cow<'_, KneeDeaSolution>, DiagnosisError> {
         if step == 0 && a.model == Default::default() {
-            return Ok(std::borrow::Cow::Borrowed(&self.base[i]));
+            return self.base_solution(i).map(std::borrow::Cow::Borrowed);
         }
         let g = self.geometry_at(i, step)?;
         solve_knee_dea(&g, &self.recipes[i], &a.model, &self.opts)

@@ -32,7 +32,7 @@ pub mod effects;
 pub mod forward;
 pub mod measured;
 
-use effects::{Augment, Effect, LIBRARY};
+use effects::{Augment, Candidate, Setting};
 use forward::{ForwardModel, Observation};
 use measured::{Measured, MeasuredErrors};
 use rayon::prelude::*;
@@ -121,11 +121,11 @@ pub fn residual_correlation(d: &[f64], active: &[bool], rows: usize, cols: usize
     (num, den)
 }
 
-fn held_correlation(p: &Problem<'_>, held: &[usize], a: &Augment) -> Result<f64, DiagnosisError> {
+fn held_correlation(p: &Problem<'_>, held: &[usize], a: &Setting) -> Result<f64, DiagnosisError> {
     let spec = p.model.sensor();
     let obs: Vec<Observation> = held
         .par_iter()
-        .map(|&i| p.model.predict(i, a))
+        .map(|&i| a.predict(p.model, i))
         .collect::<Result<_, _>>()?;
     let (mut num, mut den) = (0.0, 0.0);
     for (&i, o) in held.iter().zip(&obs) {
@@ -208,6 +208,12 @@ pub struct TrajectoryPoint {
 pub struct CandidateResult {
     /// Effect name.
     pub effect: String,
+    /// Declared by the study (not the library).
+    #[serde(default)]
+    pub declared: bool,
+    /// Moving its parameters changes no prediction (screened out).
+    #[serde(default)]
+    pub inert: bool,
     /// Parameter names with units.
     pub param_names: Vec<String>,
     /// Linearised explained share on the fit cases (screening).
@@ -293,11 +299,16 @@ struct Problem<'a> {
 }
 
 impl Problem<'_> {
-    fn residuals(&self, cases: &[usize], a: &Augment) -> Result<Vec<Vec<f64>>, DiagnosisError> {
+    /// Candidate `c` at parameter values `v`.
+    fn at(&self, c: &Candidate<'_>, v: &[f64]) -> Result<Setting, DiagnosisError> {
+        c.setting(v, self.model.case_names())
+    }
+
+    fn residuals(&self, cases: &[usize], a: &Setting) -> Result<Vec<Vec<f64>>, DiagnosisError> {
         cases
             .par_iter()
             .map(|&i| {
-                let o = self.model.predict(i, a)?;
+                let o = a.predict(self.model, i)?;
                 Ok(self.targets[i]
                     .as_ref()
                     .map_or(Vec::new(), |t| residual(&o, t)))
@@ -305,18 +316,18 @@ impl Problem<'_> {
             .collect()
     }
 
-    fn objective(&self, cases: &[usize], a: &Augment) -> Result<f64, DiagnosisError> {
+    fn objective(&self, cases: &[usize], a: &Setting) -> Result<f64, DiagnosisError> {
         let r = self.residuals(cases, a)?;
         Ok((r.iter().map(|x| sq(x)).sum::<f64>() / cases.len().max(1) as f64).sqrt())
     }
 
-    fn stacked(&self, cases: &[usize], a: &Augment) -> Result<Vec<f64>, DiagnosisError> {
+    fn stacked(&self, cases: &[usize], a: &Setting) -> Result<Vec<f64>, DiagnosisError> {
         Ok(self.residuals(cases, a)?.concat())
     }
 }
 
-fn values_at(e: &Effect, u: &[f64]) -> Vec<f64> {
-    e.params
+fn values_at(e: &Candidate<'_>, u: &[f64]) -> Vec<f64> {
+    e.params()
         .iter()
         .zip(u)
         .map(|(p, &s)| p.from_unit(s))
@@ -356,15 +367,22 @@ fn normal(cols: &[Vec<f64>], r: &[f64]) -> ([[f64; 2]; 2], [f64; 2]) {
 /// (unit) range, each parameter's step chosen by the best one-parameter
 /// prediction (an effect whose base value sits at a bound, or acts only
 /// beyond a threshold, needs the longer steps), then a Gauss–Newton step
-/// clamped to the bounds.
-fn screen(p: &Problem<'_>, fit: &[usize], e: &Effect, r0: &[f64]) -> Result<f64, DiagnosisError> {
-    let u0: Vec<f64> = e.params.iter().map(|q| q.to_unit(q.base)).collect();
+/// clamped to the bounds. Also says whether the effect is inert: no step
+/// changed any residual.
+fn screen(
+    p: &Problem<'_>,
+    fit: &[usize],
+    e: &Candidate<'_>,
+    r0: &[f64],
+) -> Result<(f64, bool), DiagnosisError> {
+    let u0: Vec<f64> = e.params().iter().map(|q| q.to_unit(q.base)).collect();
     let base = sq(r0);
     if base <= 0.0 {
-        return Ok(0.0);
+        return Ok((0.0, false));
     }
+    let mut moved = false;
     let mut cols = Vec::new();
-    for j in 0..e.params.len() {
+    for j in 0..e.params().len() {
         let mut best: Option<(f64, Vec<f64>)> = None;
         for step in [0.25, -0.25, 0.5, -0.5, 0.75, -0.75] {
             if !(0.0..=1.0).contains(&(u0[j] + step)) {
@@ -372,7 +390,8 @@ fn screen(p: &Problem<'_>, fit: &[usize], e: &Effect, r0: &[f64]) -> Result<f64,
             }
             let mut u = u0.clone();
             u[j] += step;
-            let r = p.stacked(fit, &e.augment(&values_at(e, &u)))?;
+            let r = p.stacked(fit, &p.at(e, &values_at(e, &u))?)?;
+            moved |= r.len() != r0.len() || r.iter().zip(r0).any(|(a, b)| a != b);
             let col: Vec<f64> = r.iter().zip(r0).map(|(a, b)| (a - b) / step).collect();
             let (a, b) = normal(std::slice::from_ref(&col), r0);
             let d = solve_small(&a, &b, 1).map_or(0.0, |d| (u0[j] + d[0]).clamp(0.0, 1.0) - u0[j]);
@@ -388,11 +407,11 @@ fn screen(p: &Problem<'_>, fit: &[usize], e: &Effect, r0: &[f64]) -> Result<f64,
     }
     let n = cols.len();
     if n == 0 {
-        return Ok(0.0);
+        return Ok((0.0, !moved));
     }
     let (a, b) = normal(&cols, r0);
     let Some(d) = solve_small(&a, &b, n) else {
-        return Ok(0.0);
+        return Ok((0.0, !moved));
     };
     let d: Vec<f64> = (0..n)
         .map(|j| (u0[j] + d[j]).clamp(0.0, 1.0) - u0[j])
@@ -400,25 +419,29 @@ fn screen(p: &Problem<'_>, fit: &[usize], e: &Effect, r0: &[f64]) -> Result<f64,
     let lin: Vec<f64> = (0..r0.len())
         .map(|k| r0[k] + (0..n).map(|j| cols[j][k] * d[j]).sum::<f64>())
         .collect();
-    Ok(1.0 - sq(&lin) / base)
+    Ok((1.0 - sq(&lin) / base, !moved))
 }
 
 type Calibrated = (Vec<f64>, f64, Vec<TrajectoryPoint>);
 
-fn calibrate(p: &Problem<'_>, fit: &[usize], e: &Effect) -> Result<Calibrated, DiagnosisError> {
+fn calibrate(
+    p: &Problem<'_>,
+    fit: &[usize],
+    e: &Candidate<'_>,
+) -> Result<Calibrated, DiagnosisError> {
     let mut traj = Vec::new();
     let mut eval = |u: &[f64]| -> Result<f64, DiagnosisError> {
         let v = values_at(e, u);
-        let j = p.objective(fit, &e.augment(&v))?;
+        let j = p.objective(fit, &p.at(e, &v)?)?;
         traj.push(TrajectoryPoint {
             params: v,
             objective: j,
         });
         Ok(j)
     };
-    let u0: Vec<f64> = e.params.iter().map(|q| q.to_unit(q.base)).collect();
+    let u0: Vec<f64> = e.params().iter().map(|q| q.to_unit(q.base)).collect();
     let mut best = (u0.clone(), eval(&u0)?);
-    if e.params.len() == 1 {
+    if e.params().len() == 1 {
         let n = 12;
         for k in 0..=n {
             let u = [k as f64 / n as f64];
@@ -485,10 +508,10 @@ fn calibrate(p: &Problem<'_>, fit: &[usize], e: &Effect) -> Result<Calibrated, D
 fn std_errors(
     p: &Problem<'_>,
     fit: &[usize],
-    e: &Effect,
+    e: &Candidate<'_>,
     u: &[f64],
 ) -> Result<Vec<f64>, DiagnosisError> {
-    let r = p.stacked(fit, &e.augment(&values_at(e, u)))?;
+    let r = p.stacked(fit, &p.at(e, &values_at(e, u))?)?;
     let h = 0.01;
     let mut cols = Vec::new();
     let mut dv = Vec::new();
@@ -497,8 +520,8 @@ fn std_errors(
         up[j] = (u[j] + h).min(1.0);
         dn[j] = (u[j] - h).max(0.0);
         let (rp, rm) = (
-            p.stacked(fit, &e.augment(&values_at(e, &up)))?,
-            p.stacked(fit, &e.augment(&values_at(e, &dn)))?,
+            p.stacked(fit, &p.at(e, &values_at(e, &up))?)?,
+            p.stacked(fit, &p.at(e, &values_at(e, &dn))?)?,
         );
         let du = up[j] - dn[j];
         cols.push(
@@ -507,7 +530,7 @@ fn std_errors(
                 .map(|(a, b)| (a - b) / du)
                 .collect::<Vec<_>>(),
         );
-        let q = &e.params[j];
+        let q = &e.params()[j];
         dv.push((q.from_unit(up[j]) - q.from_unit(dn[j])) / du);
     }
     let n = u.len();
@@ -686,10 +709,22 @@ pub fn where_analysis(
         .collect()
 }
 
-/// Diagnose the gap between `model` and `measured` (module docs).
+/// Diagnose the gap between `model` and `measured` with the library's
+/// effects (module docs).
 pub fn diagnose(
     model: &dyn ForwardModel,
     measured: &Measured,
+    opts: &DiagnosisOptions,
+) -> Result<Diagnosis, DiagnosisError> {
+    diagnose_with(model, measured, &effects::library(), opts)
+}
+
+/// Diagnose the gap between `model` and `measured`, trying `candidates`
+/// (the library's and a study's own; module docs).
+pub fn diagnose_with(
+    model: &dyn ForwardModel,
+    measured: &Measured,
+    candidates: &[Candidate<'_>],
     opts: &DiagnosisOptions,
 ) -> Result<Diagnosis, DiagnosisError> {
     let started = std::time::Instant::now();
@@ -716,23 +751,26 @@ pub fn diagnose(
         )));
     }
     let any_fill = measured_ids.iter().any(|&i| model.has_fill(i));
-    let lib: Vec<&Effect> = LIBRARY
+    let lib: Vec<&Candidate<'_>> = candidates
         .iter()
-        .filter(|e| opts.only.is_empty() || opts.only.iter().any(|n| n == e.name))
-        .filter(|e| !e.needs_fill || any_fill)
+        .filter(|e| opts.only.is_empty() || opts.only.iter().any(|n| n == e.name()))
+        .filter(|e| !e.needs_fill() || any_fill)
         .collect();
     if lib.is_empty() {
         return Err(DiagnosisError::Input("no candidate effect applies".into()));
     }
-    let base = Augment::default();
+    let base = Setting::Augment(Augment::default());
     let r0 = p.stacked(&fit, &base)?;
     let (j0_fit, j0_held) = (p.objective(&fit, &base)?, p.objective(&held, &base)?);
     let mut results = Vec::new();
     for e in &lib {
+        let (screening_share, inert) = screen(&p, &fit, e, &r0)?;
         results.push(CandidateResult {
-            effect: e.name.into(),
+            effect: e.name().into(),
+            declared: e.is_declared(),
+            inert,
             param_names: e
-                .params
+                .params()
                 .iter()
                 .map(|q| {
                     if q.unit.is_empty() {
@@ -742,10 +780,10 @@ pub fn diagnose(
                     }
                 })
                 .collect(),
-            screening_share: screen(&p, &fit, e, &r0)?,
+            screening_share,
             calibrated: false,
             params: e.base(),
-            std_error: vec![0.0; e.params.len()],
+            std_error: vec![0.0; e.params().len()],
             fit_share: 0.0,
             held_out_share: 0.0,
             trajectory: Vec::new(),
@@ -758,11 +796,12 @@ pub fn diagnose(
             .total_cmp(&results[a].screening_share)
             .then(a.cmp(&b))
     });
+    order.retain(|&ci| !results[ci].inert);
     for &ci in order.iter().take(opts.leaders) {
         let e = lib[ci];
         let (u, jfit, traj) = calibrate(&p, &fit, e)?;
         let v = values_at(e, &u);
-        let jh = p.objective(&held, &e.augment(&v))?;
+        let jh = p.objective(&held, &p.at(e, &v)?)?;
         let share = |j: f64, j0: f64| {
             if j0 > 0.0 {
                 1.0 - (j * j) / (j0 * j0)
@@ -795,12 +834,18 @@ pub fn diagnose(
         .first()
         .filter(|r| r.calibrated)
         .map(|r| j0_held * (1.0 - r.held_out_share).max(0.0).sqrt());
-    let correlation = match results.first().filter(|r| r.calibrated) {
-        Some(r) => {
-            let e = effects::effect(&r.effect)
-                .ok_or_else(|| DiagnosisError::Input(format!("no effect `{}`", r.effect)))?;
-            held_correlation(&p, &held, &e.augment(&r.params))?
-        }
+    let by_name = |n: &str| {
+        lib.iter()
+            .copied()
+            .find(|c| c.name() == n)
+            .ok_or_else(|| DiagnosisError::Input(format!("no effect `{n}`")))
+    };
+    let best_setting = match results.first().filter(|r| r.calibrated) {
+        Some(r) => Some(p.at(by_name(&r.effect)?, &r.params)?),
+        None => None,
+    };
+    let correlation = match &best_setting {
+        Some(a) => held_correlation(&p, &held, a)?,
         None => f64::NAN,
     };
     let base_correlation = held_correlation(&p, &held, &base)?;
@@ -812,15 +857,13 @@ pub fn diagnose(
                 && correlation <= opts.max_residual_correlation
         })
         .map(|r| r.effect.clone());
-    let win_aug = winner
-        .as_ref()
-        .and_then(|w| effects::effect(w).map(|e| e.augment(&results[0].params)));
+    let win_aug = if winner.is_some() { best_setting } else { None };
     let spec = model.sensor();
     let mut cases = Vec::new();
     for &i in &measured_ids {
         let Some(t) = &p.targets[i] else { continue };
-        let ob = model.predict(i, &base)?;
-        let ow = win_aug.as_ref().map(|a| model.predict(i, a)).transpose()?;
+        let ob = base.predict(model, i)?;
+        let ow = win_aug.as_ref().map(|a| a.predict(model, i)).transpose()?;
         let mut metrics = Vec::new();
         for (kname, s) in &t.scalars {
             metrics.push((
@@ -942,6 +985,8 @@ impl Diagnosis {
                     .map(|(n, (v, e))| format!("{n} = {v:.4} ± {e:.2e}"))
                     .collect::<Vec<_>>()
                     .join(", ")
+            } else if r.inert {
+                "(inert here: no screening step changed a prediction)".into()
             } else {
                 "(not calibrated)".into()
             };
@@ -955,7 +1000,11 @@ impl Diagnosis {
             let _ = writeln!(
                 s,
                 "  {:<26} {:>9} {:>9} {:>9}  {}",
-                r.effect,
+                if r.declared {
+                    format!("{} (study)", r.effect)
+                } else {
+                    r.effect.clone()
+                },
                 pct(r.screening_share, true),
                 pct(r.fit_share, r.calibrated),
                 pct(r.held_out_share, r.calibrated),
@@ -1027,25 +1076,51 @@ impl Diagnosis {
     }
 }
 
+/// The named knee recipes of a checked study's cases (every case must be
+/// a `synthetic_knee` case).
+pub fn knee_cases_of_study(
+    study: &crate::study::Study,
+) -> Result<Vec<(String, crate::runner::knee::KneeRecipe)>, DiagnosisError> {
+    crate::study::expand(study)
+        .iter()
+        .map(|c| {
+            if c.specimen.kind != "synthetic_knee" {
+                return Err(DiagnosisError::Input(format!(
+                    "case `{}`: the diagnosis needs synthetic_knee cases (got `{}`)",
+                    c.name, c.specimen.kind
+                )));
+            }
+            crate::runner::knee::knee_recipe(c)
+                .map(|r| (c.name.clone(), r))
+                .map_err(|e| DiagnosisError::Input(format!("case `{}`: {e}", c.name)))
+        })
+        .collect()
+}
+
 /// The knee forward model of a checked study (every case must be a
 /// `synthetic_knee` case).
 pub fn knee_model_of_study(
     study: &crate::study::Study,
     opts: crate::dea::knee::KneeDeaOptions,
 ) -> Result<forward::KneeDeaForward, DiagnosisError> {
-    let mut cases = Vec::new();
-    for c in crate::study::expand(study) {
-        if c.specimen.kind != "synthetic_knee" {
-            return Err(DiagnosisError::Input(format!(
-                "case `{}`: the diagnosis needs synthetic_knee cases (got `{}`)",
-                c.name, c.specimen.kind
-            )));
-        }
-        let r = crate::runner::knee::knee_recipe(&c)
-            .map_err(|e| DiagnosisError::Input(format!("case `{}`: {e}", c.name)))?;
-        cases.push((c.name.clone(), r));
-    }
-    forward::KneeDeaForward::new(cases, opts, 6)
+    forward::KneeDeaForward::new(knee_cases_of_study(study)?, opts, 6)
+}
+
+/// The candidates of a diagnosis of `study` with the base model's DEA
+/// settings: the library's effects, then the study's declared ones.
+pub fn candidates_of_study<'a>(
+    study: &'a crate::study::Study,
+    opts: crate::dea::knee::KneeDeaOptions,
+    subsamples: usize,
+) -> Vec<Candidate<'a>> {
+    let mut c = effects::library();
+    c.extend(
+        study
+            .candidates
+            .iter()
+            .map(|e| Candidate::Declared(effects::Declared::new(e, study, opts, subsamples))),
+    );
+    c
 }
 
 /// Write one PNG per case into `dir`: measured map, base model, |residual|
@@ -1055,6 +1130,7 @@ pub fn write_maps(
     d: &Diagnosis,
     measured: &Measured,
     model: &dyn ForwardModel,
+    candidates: &[Candidate<'_>],
     dir: &std::path::Path,
 ) -> Result<(), DiagnosisError> {
     use crate::report::figures::{MapFigure, grid_panel, render_maps};
@@ -1064,7 +1140,9 @@ pub fn write_maps(
     let win = d
         .winner
         .as_ref()
-        .and_then(|w| effects::effect(w).map(|e| e.augment(&d.candidates[0].params)));
+        .and_then(|w| candidates.iter().find(|c| c.name() == w))
+        .map(|c| c.setting(&d.candidates[0].params, model.case_names()))
+        .transpose()?;
     let names = model.case_names();
     for c in &d.cases {
         let Some(i) = names.iter().position(|n| *n == c.case) else {
@@ -1087,7 +1165,7 @@ pub fn write_maps(
             ),
         ];
         if let Some(a) = &win {
-            panels.push(("model + winner", model.predict(i, a)?.map));
+            panels.push(("model + winner", a.predict(model, i)?.map));
         }
         let fig = MapFigure {
             rows: vec![c.case.clone()],

@@ -23,6 +23,9 @@ pub enum Item {
     Claim(ClaimItem),
     /// `calibrate name { fit path in [a, b], fields }`.
     Calibrate(CalibrateItem),
+    /// `candidate name { fit path in [a, b], doc = "..." }`: same shape as
+    /// a calibration.
+    Candidate(CalibrateItem),
 }
 
 /// A generic block; the checker gives it meaning by its keyword.
@@ -141,12 +144,14 @@ pub struct ClaimItem {
     pub span: Span,
 }
 
-/// `calibrate name { fit path in [low, high], objective = rms, ... }`.
+/// `calibrate name { fit path in [low, high], objective = rms, ... }`, and
+/// `candidate name { fit ..., doc = "..." }` (the same shape).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CalibrateItem {
-    /// The calibration's name.
+    /// The calibration's (or candidate's) name.
     pub name: Spanned<String>,
-    /// `objective`, `measured`, `cases`, `max_evaluations`.
+    /// `objective`, `measured`, `cases`, `max_evaluations` (a candidate:
+    /// `doc`).
     pub fields: Vec<Field>,
     /// The fitted parameters with their bounds.
     pub fits: Vec<FitLit>,

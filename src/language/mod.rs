@@ -36,6 +36,7 @@ pub fn parse(source: &str) -> Result<Document, Vec<Diagnostic>> {
             })),
             Rule::claim => items.push(Item::Claim(claim(pair))),
             Rule::calibrate => items.push(Item::Calibrate(calibrate(pair))),
+            Rule::candidate => items.push(Item::Candidate(calibrate(pair))),
             Rule::EOI => {}
             r => unreachable!("unexpected top-level rule {r:?}"),
         }
@@ -55,6 +56,7 @@ fn parts(pair: Pair<'_, Rule>) -> impl Iterator<Item = Pair<'_, Rule>> {
                 | Rule::kw_check
                 | Rule::kw_in
                 | Rule::kw_calibrate
+                | Rule::kw_candidate
                 | Rule::kw_fit
         )
     })
@@ -517,11 +519,16 @@ fn unclosed_brace_line(source: &str, pos: usize) -> Option<usize> {
 
 fn describe(rule: Rule) -> &'static str {
     match rule {
-        Rule::block | Rule::item | Rule::sweep | Rule::output | Rule::claim | Rule::calibrate => {
-            "an item (block, sweep, output, claim or calibrate)"
-        }
+        Rule::block
+        | Rule::item
+        | Rule::sweep
+        | Rule::output
+        | Rule::claim
+        | Rule::calibrate
+        | Rule::candidate => "an item (block, sweep, output, claim, calibrate or candidate)",
         Rule::calibrate_fit => "`fit PATH in [LOW, HIGH]` or a field",
         Rule::ident | Rule::path => "a name",
+        Rule::every => "`*`",
         Rule::body => "`{`",
         Rule::field => "a field or `}`",
         Rule::quantity

@@ -42,6 +42,7 @@ impl Checker {
         let mut outputs: Vec<Spanned<String>> = Vec::new();
         let mut claims = Vec::new();
         let mut calibrations = Vec::new();
+        let mut candidates = Vec::new();
         // Names of blocks that failed to check, so references to them do not
         // cascade into more errors.
         let mut declared: BTreeSet<String> = BTreeSet::new();
@@ -97,6 +98,7 @@ impl Checker {
                 Item::Output(o) => outputs.extend(o.names.iter().cloned()),
                 Item::Claim(c) => claims.push(c),
                 Item::Calibrate(c) => calibrations.push(c),
+                Item::Candidate(c) => candidates.push(c),
             }
         }
 
@@ -296,6 +298,24 @@ impl Checker {
             }
         }
 
+        let mut candidate_names = BTreeSet::new();
+        let mut checked_candidates = Vec::new();
+        for c in candidates {
+            if !candidate_names.insert(c.name.node.clone()) {
+                self.err(
+                    Diagnostic::new(
+                        format!("duplicate candidate name `{}`", c.name.node),
+                        c.name.span,
+                    )
+                    .expected("each candidate needs its own name")
+                    .hint("rename one of them"),
+                );
+            }
+            if let Some(cand) = self.candidate(c, &study_entities, &sweeps) {
+                checked_candidates.push(cand);
+            }
+        }
+
         let mut output_names = Vec::new();
         for o in &outputs {
             if measure::metric(&o.node).is_none() {
@@ -348,6 +368,7 @@ impl Checker {
             outputs: output_names,
             claims: checked_claims,
             calibrations: checked_calibrations,
+            candidates: checked_candidates,
         })
     }
 
@@ -892,24 +913,57 @@ impl Checker {
             );
             ok = false;
         }
+        let (fits, fits_ok) = self.fits(&c.fits, cols, sweeps, "calibrate");
+        ok &= fits_ok;
+        ok.then(|| Calibration {
+            name: c.name.node.clone(),
+            fits,
+            objective,
+            measured: measured.unwrap_or_default(),
+            cases,
+            max_evaluations,
+            tolerance,
+            span: c.span,
+        })
+    }
+
+    /// The `fit PATH in [LOW, HIGH]` entries of a calibration or candidate
+    /// (`verb` words the errors): each a continuous, unswept, effective
+    /// numeric field, once, with bounds in its unit, positive for
+    /// magnitudes, inside (−1, 0.5) for a Poisson ratio. Also returns
+    /// whether all were good.
+    fn fits(
+        &mut self,
+        items: &[ast::FitLit],
+        cols: &Collections<'_>,
+        sweeps: &[Sweep],
+        verb: &str,
+    ) -> (Vec<Fit>, bool) {
+        let mut ok = true;
         let mut fits: Vec<Fit> = Vec::new();
-        for f in &c.fits {
-            let Some((target, dim, integer)) =
-                self.param_target(&f.path, f.path_span, cols, "calibrate")
+        for f in items {
+            let Some((target, dim, integer)) = self.param_target(&f.path, f.path_span, cols, verb)
             else {
                 ok = false;
                 continue;
             };
             if integer {
                 self.err(
-                    Diagnostic::new(format!("cannot calibrate `{target}`"), f.path_span)
+                    Diagnostic::new(format!("cannot {verb} `{target}`"), f.path_span)
                         .expected("a continuous parameter")
                         .hint("whole-number settings can be swept, not fitted"),
                 );
                 ok = false;
                 continue;
             }
-            if sweeps.iter().any(|s| s.target == target) {
+            let overlaps = |a: &ParamPath, b: &ParamPath| {
+                a.collection == b.collection
+                    && a.field == b.field
+                    && (a.entity == b.entity
+                        || a.entity == ParamPath::EVERY
+                        || b.entity == ParamPath::EVERY)
+            };
+            if sweeps.iter().any(|s| overlaps(&s.target, &target)) {
                 self.err(
                     Diagnostic::new(format!("`{target}` is both swept and fitted"), f.path_span)
                         .expected("a fitted parameter takes one value per evaluation")
@@ -918,11 +972,23 @@ impl Checker {
                 ok = false;
                 continue;
             }
-            if fits.iter().any(|g| g.target == target) {
+            if fits.iter().any(|g| overlaps(&g.target, &target)) {
                 self.err(
                     Diagnostic::new(format!("`{target}` is fitted twice"), f.path_span)
                         .expected("one `fit` per parameter")
                         .hint("remove one of them"),
+                );
+                ok = false;
+                continue;
+            }
+            if let Some(why) = entities_at(cols, &target)
+                .into_iter()
+                .find_map(|e| inert_reason(e, &target.field))
+            {
+                self.err(
+                    Diagnostic::new(format!("`{target}` has no effect"), f.path_span)
+                        .expected(format!("a field the model uses ({why})"))
+                        .hint("fit the field that is in effect instead"),
                 );
                 ok = false;
                 continue;
@@ -968,14 +1034,150 @@ impl Checker {
                 dim,
             });
         }
-        ok.then(|| Calibration {
-            name: c.name.node.clone(),
+        (fits, ok)
+    }
+
+    /// A `candidate` item: one or two fits (the diagnosis searches one or
+    /// two parameters) of fields the diagnosis's forward model reads (not
+    /// `mesh` or `solver`), each with one value in the study inside its
+    /// bounds, a name that is not a library effect's, and an optional
+    /// `doc`.
+    fn candidate(
+        &mut self,
+        c: &ast::CalibrateItem,
+        cols: &Collections<'_>,
+        sweeps: &[Sweep],
+    ) -> Option<CandidateEffect> {
+        let mut ok = true;
+        let name = &c.name.node;
+        if crate::diagnosis::effects::effect(name).is_some() {
+            self.err(
+                Diagnostic::new(
+                    format!("`{name}` is an effect of the diagnosis's library"),
+                    c.name.span,
+                )
+                .expected("a candidate needs a name of its own")
+                .hint(format!(
+                    "rename it, e.g. `{name}_study`; the library's `{name}` is tried anyway"
+                )),
+            );
+            ok = false;
+        }
+        let mut doc = String::new();
+        let mut seen: BTreeSet<&str> = BTreeSet::new();
+        for f in &c.fields {
+            if !seen.insert(f.key.node.as_str()) {
+                self.err(
+                    Diagnostic::new(format!("field `{}` given twice", f.key.node), f.key.span)
+                        .expected("each field once")
+                        .hint("remove one of them"),
+                );
+                ok = false;
+                continue;
+            }
+            match (f.key.node.as_str(), f.value.as_ref().map(|v| &v.node)) {
+                ("doc", Some(Value::Str(s))) => doc = s.clone(),
+                ("doc", _) => {
+                    self.err(
+                        Diagnostic::new("`doc` takes a string", f.key.span)
+                            .expected("expected `\"...\"`")
+                            .hint("for example `doc = \"the load cell reads 10 % low\"`"),
+                    );
+                    ok = false;
+                }
+                (k, _) => {
+                    self.err(
+                        Diagnostic::new(format!("unknown candidate field `{k}`"), f.key.span)
+                            .expected("expected `fit` or `doc`")
+                            .maybe_hint(did_you_mean(k, ["doc", "fit"])),
+                    );
+                    ok = false;
+                }
+            }
+        }
+        if c.fits.is_empty() || c.fits.len() > 2 {
+            self.err(
+                Diagnostic::new(
+                    format!("candidate `{name}` has {} fits", c.fits.len()),
+                    c.name.span,
+                )
+                .expected("one or two `fit PATH in [LOW, HIGH]` (the diagnosis searches one or two parameters)")
+                .hint("for example `fit load.*.force in [400 N, 650 N]`"),
+            );
+            ok = false;
+        }
+        let mut usable = Vec::new();
+        for f in &c.fits {
+            match f.path.first() {
+                Some(first) if matches!(first.node.as_str(), "mesh" | "solver") => {
+                    self.err(
+                        Diagnostic::new(format!("a candidate cannot fit `{}`", first.node), first.span)
+                            .expected("a specimen, material, variant or load field")
+                            .hint("the diagnosis's forward model (the knee DEA) reads no mesh or solver settings"),
+                    );
+                    ok = false;
+                }
+                _ => usable.push(f.clone()),
+            }
+        }
+        let (fits, fits_ok) = self.fits(&usable, cols, sweeps, "fit");
+        ok &= fits_ok;
+        if !ok {
+            return None;
+        }
+        let mut base = Vec::new();
+        for (f, lit) in fits.iter().zip(&usable) {
+            let values: Vec<f64> = entities_at(cols, &f.target)
+                .into_iter()
+                .filter_map(|e| e.number(&f.target.field))
+                .collect();
+            let Some(&v) = values.first() else {
+                self.err(
+                    Diagnostic::new(
+                        format!("`{}` has no value in the study", f.target),
+                        lit.path_span,
+                    )
+                    .expected("a value to start from: the candidate's \"no effect\" point")
+                    .hint(format!("give `{}` a value in its block", f.target.field)),
+                );
+                ok = false;
+                continue;
+            };
+            if values.iter().any(|&w| w != v) {
+                self.err(
+                    Diagnostic::new(
+                        format!("`{}` takes several values in the study", f.target),
+                        lit.path_span,
+                    )
+                    .expected("one value to start from (a `*` fit sets them all to one value)")
+                    .hint("fit each entity's field in its own candidate"),
+                );
+                ok = false;
+                continue;
+            }
+            if !(f.low <= v && v <= f.high) {
+                let written = lit.low.unit.as_ref().map_or("", |u| u.node.as_str());
+                let (unit, factor) = display_factor(written, f.dim);
+                self.err(
+                    Diagnostic::new("the study's value is outside the bounds", lit.span)
+                        .expected(format!(
+                            "bounds around `{}` = {}{}{unit}",
+                            f.target,
+                            v / factor,
+                            if unit.is_empty() { "" } else { " " }
+                        ))
+                        .hint("the study's value is the candidate's \"no effect\" point; widen the bounds to include it"),
+                );
+                ok = false;
+                continue;
+            }
+            base.push(v);
+        }
+        ok.then(|| CandidateEffect {
+            name: name.clone(),
+            doc,
             fits,
-            objective,
-            measured: measured.unwrap_or_default(),
-            cases,
-            max_evaluations,
-            tolerance,
+            base,
             span: c.span,
         })
     }
@@ -1011,6 +1213,34 @@ impl Checker {
         let singleton = matches!(*coll, "mesh" | "solver");
         let (entity, field_seg) = match (singleton, segs.len()) {
             (true, 2) => (if *coll == "mesh" { c.mesh } else { c.solver }, &path[1]),
+            (false, 3) if segs[1] == ParamPath::EVERY => {
+                if verb == "sweep" {
+                    return bad_path(
+                        self,
+                        "a sweep names one entity".into(),
+                        path[1].span,
+                        Some(format!("write `{coll}.NAME.{}`", segs[2])),
+                    );
+                }
+                let list = c.list(coll);
+                // the first entity whose kind has the field (for its type)
+                let has = |e: &&Entity| {
+                    schema::block(coll)
+                        .and_then(|b| b.kinds.iter().find(|k| k.name == e.kind))
+                        .is_some_and(|k| k.fields.iter().any(|f| f.name == segs[2]))
+                };
+                match list.iter().find(has).or(list.first()) {
+                    Some(e) => (e, &path[2]),
+                    None => {
+                        return bad_path(
+                            self,
+                            format!("the study has no {coll}"),
+                            path[1].span,
+                            None,
+                        );
+                    }
+                }
+            }
             (false, 3) => {
                 let list = c.list(coll);
                 match list.iter().find(|e| e.name == segs[1]) {
@@ -1068,7 +1298,11 @@ impl Checker {
         Some((
             ParamPath {
                 collection: coll.to_string(),
-                entity: entity.name.clone(),
+                entity: if segs.get(1) == Some(&ParamPath::EVERY) && !singleton {
+                    ParamPath::EVERY.to_string()
+                } else {
+                    entity.name.clone()
+                },
                 field: fs.name.to_string(),
             },
             dim,
@@ -1558,6 +1792,49 @@ fn spaced(q: &QuantityLit) -> String {
     match &q.unit {
         Some(u) => format!("{} {}", q.number.text, u.node),
         None => q.number.text.clone(),
+    }
+}
+
+/// The entities a (checked) parameter path addresses.
+fn entities_at<'a>(c: &Collections<'a>, t: &ParamPath) -> Vec<&'a Entity> {
+    let list: &'a [Entity] = match t.collection.as_str() {
+        "specimen" => c.specimens,
+        "material" => c.materials,
+        "variant" => c.variants,
+        "load" => c.loads,
+        "mesh" => std::slice::from_ref(c.mesh),
+        _ => std::slice::from_ref(c.solver),
+    };
+    list.iter()
+        .filter(|e| {
+            if t.entity == ParamPath::EVERY {
+                schema::block(&t.collection)
+                    .and_then(|b| b.kinds.iter().find(|k| k.name == e.kind))
+                    .is_some_and(|k| k.fields.iter().any(|f| f.name == t.field))
+            } else {
+                e.name == t.entity
+            }
+        })
+        .collect()
+}
+
+/// Why setting `field` of `e` would change nothing (a sibling field
+/// overrides it), if it would not.
+fn inert_reason(e: &Entity, field: &str) -> Option<String> {
+    let given = |k: &str| e.params.contains_key(k);
+    let flag = |k: &str| matches!(e.params.get(k), Some(Param::Flag(true)));
+    match (e.kind.as_str(), field) {
+        ("neo_hookean", "nu" | "K") if flag("incompressible") => {
+            Some(format!("material `{}` is `incompressible`", e.name))
+        }
+        ("neo_hookean", "nu") if given("K") => Some(format!(
+            "material `{}` gives `K`, which sets the bulk modulus",
+            e.name
+        )),
+        ("synthetic_knee", "bone_k" | "bone_nu") if flag("rigid_bone") => {
+            Some(format!("specimen `{}` has `rigid_bone`", e.name))
+        }
+        _ => None,
     }
 }
 

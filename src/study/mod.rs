@@ -9,4 +9,4 @@ pub mod units;
 
 pub use check::{check, check_source};
 pub use expand::{Case, expand};
-pub use model::{Calibration, Fit, Objective, Param, Study};
+pub use model::{Calibration, CandidateEffect, Fit, Objective, Param, Study};

@@ -113,6 +113,73 @@ pub struct Study {
     pub claims: Vec<Claim>,
     /// Parameter fits to measurements, run after the cases.
     pub calibrations: Vec<Calibration>,
+    /// Effects the gap diagnosis tries besides its library, in source order.
+    pub candidates: Vec<CandidateEffect>,
+}
+
+impl Study {
+    /// A copy with the parameters at `targets` set to `values` (SI). An
+    /// entity `*` sets the field on every entity of the collection whose
+    /// kind has it. Calibrations and candidates are dropped: the copy is
+    /// one evaluation, not a study to calibrate again.
+    pub fn with_values(&self, targets: &[Fit], values: &[f64]) -> Study {
+        let mut s = self.clone();
+        s.calibrations.clear();
+        s.candidates.clear();
+        for (f, &v) in targets.iter().zip(values) {
+            let t = &f.target;
+            let has_field = |e: &Entity| {
+                super::schema::block(&t.collection)
+                    .and_then(|b| b.kinds.iter().find(|k| k.name == e.kind))
+                    .is_some_and(|k| k.fields.iter().any(|fs| fs.name == t.field))
+            };
+            let entities: Vec<&mut Entity> = match t.collection.as_str() {
+                "mesh" => vec![&mut s.mesh],
+                "solver" => vec![&mut s.solver],
+                coll => {
+                    let list = match coll {
+                        "specimen" => &mut s.specimens,
+                        "material" => &mut s.materials,
+                        "variant" => &mut s.variants,
+                        "load" => &mut s.loads,
+                        _ => continue,
+                    };
+                    list.iter_mut()
+                        .filter(|e| {
+                            if t.entity == ParamPath::EVERY {
+                                has_field(e)
+                            } else {
+                                e.name == t.entity
+                            }
+                        })
+                        .collect()
+                }
+            };
+            for e in entities {
+                e.params.insert(t.field.clone(), Param::Number(v, f.dim));
+            }
+        }
+        s
+    }
+}
+
+/// An effect the gap diagnosis may add to the model, declared in the study
+/// (`candidate NAME { fit PATH in [LOW, HIGH] ... }`): up to two parameters
+/// moved within bounds. Their values in the study are the "no effect"
+/// point the diagnosis starts from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CandidateEffect {
+    /// The candidate's name (distinct from the library's effects).
+    pub name: String,
+    /// What it models, in words (`doc = "..."`).
+    pub doc: String,
+    /// Its parameters with bounds.
+    pub fits: Vec<Fit>,
+    /// The parameters' values in the study, SI (inside the bounds).
+    pub base: Vec<f64>,
+    /// Where it was written.
+    #[serde(skip)]
+    pub span: Span,
 }
 
 /// A calibration: parameters of the study fitted to measured data by
@@ -198,6 +265,11 @@ pub struct ParamPath {
     pub entity: String,
     /// The field.
     pub field: String,
+}
+
+impl ParamPath {
+    /// The entity name that means "every entity of the collection" in a fit.
+    pub const EVERY: &'static str = "*";
 }
 
 impl std::fmt::Display for ParamPath {
