@@ -34,12 +34,14 @@ candidate load_cell {
     fit load.*.force in [400 N, 650 N]
     doc = "the testing machine's load cell reads off"
 }
+# the knee DEA does not read the bone's Poisson ratio: inert
+candidate bone_poisson { fit specimen.knee.bone_nu in [0.1, 0.45] }
 "#;
 
 #[test]
 fn a_declared_candidate_recovers_a_planted_load_the_library_cannot_explain() {
     let study = check_source(STUDY).expect("study checks");
-    assert_eq!(study.candidates.len(), 1);
+    assert_eq!(study.candidates.len(), 2);
     let c = &study.candidates[0];
     assert_eq!(c.fits[0].target.to_string(), "load.*.force");
     assert_eq!(c.base, vec![500.0]);
@@ -59,7 +61,7 @@ fn a_declared_candidate_recovers_a_planted_load_the_library_cannot_explain() {
     let candidates = candidates_of_study(&study, opts, 6);
     assert_eq!(
         candidates.len(),
-        arthro::diagnosis::effects::LIBRARY.len() + 1
+        arthro::diagnosis::effects::LIBRARY.len() + 2
     );
     let d = diagnose_with(&model, &measured, &candidates, &DiagnosisOptions::default()).unwrap();
     eprintln!("{}", d.to_text());
@@ -67,6 +69,16 @@ fn a_declared_candidate_recovers_a_planted_load_the_library_cannot_explain() {
     let w = &d.candidates[0];
     assert!(w.declared && w.calibrated);
     assert_eq!(w.param_names, vec!["load.*.force (N)"]);
+    let inert = d
+        .candidates
+        .iter()
+        .find(|c| c.effect == "bone_poisson")
+        .unwrap();
+    assert!(
+        inert.declared && inert.inert && !inert.calibrated,
+        "{inert:?}"
+    );
+    assert_eq!(inert.screening_share, 0.0);
     // within 1 % of the planted 560 N
     assert!(
         (w.params[0] - 560.0).abs() < 5.6,

@@ -367,8 +367,8 @@ fn normal(cols: &[Vec<f64>], r: &[f64]) -> ([[f64; 2]; 2], [f64; 2]) {
 /// (unit) range, each parameter's step chosen by the best one-parameter
 /// prediction (an effect whose base value sits at a bound, or acts only
 /// beyond a threshold, needs the longer steps), then a Gauss–Newton step
-/// clamped to the bounds. Also says whether the effect is inert: no step
-/// changed any residual.
+/// clamped to the bounds. Also says whether the effect may be inert: no
+/// step changed any residual ([`inert`] decides).
 fn screen(
     p: &Problem<'_>,
     fit: &[usize],
@@ -378,7 +378,7 @@ fn screen(
     let u0: Vec<f64> = e.params().iter().map(|q| q.to_unit(q.base)).collect();
     let base = sq(r0);
     if base <= 0.0 {
-        return Ok((0.0, false));
+        return Ok((0.0, true));
     }
     let mut moved = false;
     let mut cols = Vec::new();
@@ -407,11 +407,11 @@ fn screen(
     }
     let n = cols.len();
     if n == 0 {
-        return Ok((0.0, !moved));
+        return Ok((0.0, moved));
     }
     let (a, b) = normal(&cols, r0);
     let Some(d) = solve_small(&a, &b, n) else {
-        return Ok((0.0, !moved));
+        return Ok((0.0, moved));
     };
     let d: Vec<f64> = (0..n)
         .map(|j| (u0[j] + d[j]).clamp(0.0, 1.0) - u0[j])
@@ -419,7 +419,30 @@ fn screen(
     let lin: Vec<f64> = (0..r0.len())
         .map(|k| r0[k] + (0..n).map(|j| cols[j][k] * d[j]).sum::<f64>())
         .collect();
-    Ok((1.0 - sq(&lin) / base, !moved))
+    Ok((1.0 - sq(&lin) / base, moved))
+}
+
+/// Whether candidate `e` changes no residual of the fit cases even at the
+/// bounds of each parameter (the screening steps stop short of them: a
+/// saturation may clip only near its lower bound).
+fn inert(
+    p: &Problem<'_>,
+    fit: &[usize],
+    e: &Candidate<'_>,
+    r0: &[f64],
+) -> Result<bool, DiagnosisError> {
+    let u0: Vec<f64> = e.params().iter().map(|q| q.to_unit(q.base)).collect();
+    for j in 0..u0.len() {
+        for end in [0.0, 1.0] {
+            let mut u = u0.clone();
+            u[j] = end;
+            let r = p.stacked(fit, &p.at(e, &values_at(e, &u))?)?;
+            if r.len() != r0.len() || r.iter().zip(r0).any(|(a, b)| a != b) {
+                return Ok(false);
+            }
+        }
+    }
+    Ok(true)
 }
 
 type Calibrated = (Vec<f64>, f64, Vec<TrajectoryPoint>);
@@ -764,7 +787,8 @@ pub fn diagnose_with(
     let (j0_fit, j0_held) = (p.objective(&fit, &base)?, p.objective(&held, &base)?);
     let mut results = Vec::new();
     for e in &lib {
-        let (screening_share, inert) = screen(&p, &fit, e, &r0)?;
+        let (screening_share, moved) = screen(&p, &fit, e, &r0)?;
+        let inert = !moved && inert(&p, &fit, e, &r0)?;
         results.push(CandidateResult {
             effect: e.name().into(),
             declared: e.is_declared(),
@@ -986,7 +1010,7 @@ impl Diagnosis {
                     .collect::<Vec<_>>()
                     .join(", ")
             } else if r.inert {
-                "(inert here: no screening step changed a prediction)".into()
+                "(inert here: changes no prediction, even at its bounds)".into()
             } else {
                 "(not calibrated)".into()
             };
