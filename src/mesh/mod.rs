@@ -405,7 +405,9 @@ fn set_of(levels: &[usize]) -> Vec<usize> {
 /// `femoral_interface`, `femoral_articular`, `acetabular_articular`,
 /// `acetabular_interface`, `acetabular_bone_outer`; face sets
 /// `femoral_articular`, `acetabular_articular`, `femoral_bone_inner`,
-/// `acetabular_bone_outer`.
+/// `acetabular_bone_outer`. Node sets `femoral_bone_rim` and
+/// `acetabular_bone_rim`: every bone node on the patch boundary, through
+/// the shell's thickness (where a hollow shell is held).
 pub fn mesh_hip(g: &HipGeometry, mp: &MeshParams) -> Result<HexMesh, MeshError> {
     mp.validate()?;
     let part = |name: &str, kind, rigid| Part {
@@ -488,6 +490,25 @@ pub fn mesh_hip(g: &HipGeometry, mp: &MeshParams) -> Result<HexMesh, MeshError> 
     ns.insert(
         "acetabular_bone_outer".into(),
         set_of(&ae.levels[ae.surface_level[2]]),
+    );
+    // the rim of a shell: its boundary nodes on every level of the bone
+    let rim = |ex: &extrude::Extruded, q: &QuadMesh2, levels: std::ops::RangeInclusive<usize>| {
+        let edge = q.boundary_nodes();
+        let mut v: Vec<usize> = levels
+            .flat_map(|k| edge.iter().map(move |&j| (k, j)))
+            .map(|(k, j)| ex.levels[k][j])
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+    ns.insert(
+        "femoral_bone_rim".into(),
+        rim(&fe, &fq, 0..=fe.surface_level[1]),
+    );
+    ns.insert(
+        "acetabular_bone_rim".into(),
+        rim(&ae, &aq, ae.surface_level[1]..=ae.surface_level[2]),
     );
     let fs = &mut mesh.face_sets;
     let top = |ids: &Vec<usize>| ids.iter().map(|&e| (e, 1u8)).collect::<Vec<_>>();

@@ -11,6 +11,7 @@
 //! counter-clockwise.
 
 use crate::geometry::strictly_positive;
+use std::collections::BTreeMap;
 use std::f64::consts::PI;
 
 use super::MeshError;
@@ -35,6 +36,26 @@ pub fn signed_area(p: &[[f64; 2]], q: &[usize; 4]) -> f64 {
 }
 
 impl QuadMesh2 {
+    /// Nodes on the patch boundary (on an edge that only one cell uses),
+    /// sorted.
+    pub fn boundary_nodes(&self) -> Vec<usize> {
+        let mut edges: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+        for q in &self.quads {
+            for i in 0..4 {
+                let (a, b) = (q[i], q[(i + 1) % 4]);
+                *edges.entry((a.min(b), a.max(b))).or_default() += 1;
+            }
+        }
+        let mut out: Vec<usize> = edges
+            .into_iter()
+            .filter(|(_, n)| *n == 1)
+            .flat_map(|((a, b), _)| [a, b])
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
     /// Centroid (mean of the corners) of cell `c`.
     pub fn centroid(&self, c: usize) -> [f64; 2] {
         let q = self.quads[c];
@@ -361,6 +382,29 @@ mod tests {
 
     fn area(m: &QuadMesh2) -> f64 {
         m.quads.iter().map(|q| signed_area(&m.points, q)).sum()
+    }
+
+    #[test]
+    fn boundary_nodes_are_the_outer_ring_of_a_grid() {
+        // 3 × 2 cells on a 4 × 3 node grid: all nodes but the 2 inner ones
+        let points = (0..12).map(|k| [(k % 4) as f64, (k / 4) as f64]).collect();
+        let quads = (0..2)
+            .flat_map(|j| (0..3).map(move |i| (i, j)))
+            .map(|(i, j)| {
+                let n = j * 4 + i;
+                [n, n + 1, n + 5, n + 4]
+            })
+            .collect();
+        let m = QuadMesh2 { points, quads };
+        assert_eq!(m.boundary_nodes(), vec![0, 1, 2, 3, 4, 7, 8, 9, 10, 11]);
+        // a disc's boundary is its outer circle
+        let d = QuadMesh2::disc_ogrid(1.0, 0.4, 8, 6).unwrap();
+        let b = d.boundary_nodes();
+        assert_eq!(b.len(), 32);
+        for &n in &b {
+            let p = d.points[n];
+            assert!(((p[0] * p[0] + p[1] * p[1]).sqrt() - 1.0).abs() < 1e-9);
+        }
     }
 
     #[test]

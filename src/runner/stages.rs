@@ -1273,10 +1273,25 @@ pub struct HipFeRecipe {
     pub cartilage: MaterialLaw,
     /// Bone law (rigid for Model 2).
     pub bone: MaterialLaw,
+    /// How the (deformable) cortical shells are held.
+    pub bone_support: BoneSupport,
     /// Joint force on the femur (N).
     pub force: [f64; 3],
     /// Newton settings.
     pub settings: crate::fe::SolverSettings,
+}
+
+/// How the hip's deformable cortical shells are held.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum BoneSupport {
+    /// On their whole support: the femoral shell's inner surface tied to
+    /// the femur, the acetabular shell's outer surface fixed (bone backed by
+    /// stiff trabecular bone).
+    Backed,
+    /// Hollow shells (trabecular bone omitted, as in Anderson 2010): each
+    /// held only along the rim of its meshed patch, through its thickness,
+    /// so it can bend under the contact.
+    Hollow,
 }
 
 /// Contact and measurement settings of the hip FE solve.
@@ -1306,6 +1321,10 @@ pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
         },
         cartilage: material("cartilage")?,
         bone,
+        bone_support: match case.specimen.text("bone_support") {
+            Some("hollow") => BoneSupport::Hollow,
+            _ => BoneSupport::Backed,
+        },
         force: load_force(case)?,
         settings,
     })
@@ -1357,8 +1376,13 @@ pub fn hip_fe_model(
             .cloned()
             .ok_or_else(|| fail(Stage::Solve, format!("mesh has no node set `{name}`")))
     };
+    let hollow = r.bone_support == BoneSupport::Hollow;
     if !rigid {
-        femur.tied_nodes = set("femoral_bone_inner")?;
+        femur.tied_nodes = set(if hollow {
+            "femoral_bone_rim"
+        } else {
+            "femoral_bone_inner"
+        })?;
     }
     model.rigid_bodies.push(femur);
     if rigid {
@@ -1375,7 +1399,11 @@ pub fn hip_fe_model(
             .push(fe_block(name, std::mem::take(&mut lists[b]), law, body));
     }
     if !rigid {
-        for n in set("acetabular_bone_outer")? {
+        for n in set(if hollow {
+            "acetabular_bone_rim"
+        } else {
+            "acetabular_bone_outer"
+        })? {
             model.fix_node(n);
         }
     }

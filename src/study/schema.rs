@@ -126,6 +126,10 @@ const HIP_FIELDS: &[FieldSpec] = &[
     opt("femoral_thickness_variation", Number(D::LENGTH)),
     opt("acetabular_thickness_variation", Number(D::LENGTH)),
     opt("incongruity", Number(D::LENGTH)),
+    // backed: the cortical shells rest on their support (inner femoral and
+    // outer acetabular surface held); hollow: trabecular bone omitted, as in
+    // Anderson 2010, each shell held only along the rim of its patch
+    choice("bone_support", &["backed", "hollow"], "backed"),
     opt("femoral_cortical_thickness", Number(D::LENGTH)),
     opt("acetabular_cortical_thickness", Number(D::LENGTH)),
     opt("contact_polar", Number(D::ANGLE)),

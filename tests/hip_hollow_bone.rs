@@ -1,0 +1,93 @@
+//! Hollow cortical shells (`bone_support = hollow`, trabecular bone omitted
+//! as in Anderson 2010): each shell is held only along the rim of its
+//! patch, so it bends under the contact and spreads it.
+//!
+//! References: the load itself (contact force = applied force, 1e-4, the
+//! runner's force-balance guard) and the backed model of the same case:
+//! a hollow shell is more compliant than one backed over its whole surface,
+//! so the femur must travel further, the peak pressure fall and the contact
+//! area grow. The rim sets are checked geometrically: every rim node lies
+//! on the boundary of its shell's patch.
+
+use arthro::runner::stages::{self, BoneSupport};
+
+const STUDY: &str = "studies/anderson2010_hip_coarse.study";
+
+fn case(hollow: bool) -> arthro::study::Case {
+    let mut src =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(STUDY))
+            .unwrap();
+    if hollow {
+        src = src.replace(
+            "    bone        = cortical\n",
+            "    bone        = cortical\n    bone_support = hollow\n",
+        );
+    }
+    let study = arthro::study::check_source(&src).unwrap();
+    arthro::study::expand(&study)
+        .into_iter()
+        .find(|c| c.name == "ssm/walking")
+        .unwrap()
+}
+
+#[test]
+fn hollow_shells_bend_and_spread_the_contact() {
+    let (backed, hollow) = (case(false), case(true));
+    let rb = stages::hip_fe_recipe(&backed).unwrap();
+    let rh = stages::hip_fe_recipe(&hollow).unwrap();
+    assert_eq!(rb.bone_support, BoneSupport::Backed);
+    assert_eq!(rh.bone_support, BoneSupport::Hollow);
+
+    let up = stages::hip_mesh_payload(&hollow).unwrap();
+    let mesh = &up.mesh;
+    // rim nodes: a proper subset of the bone nodes, on both surfaces of
+    // each shell (held through the thickness)
+    for (rim, inner, outer) in [
+        (
+            "femoral_bone_rim",
+            "femoral_bone_inner",
+            "femoral_interface",
+        ),
+        (
+            "acetabular_bone_rim",
+            "acetabular_interface",
+            "acetabular_bone_outer",
+        ),
+    ] {
+        let r = &mesh.node_sets[rim];
+        let (i, o) = (&mesh.node_sets[inner], &mesh.node_sets[outer]);
+        let on_i = r.iter().filter(|n| i.binary_search(n).is_ok()).count();
+        let on_o = r.iter().filter(|n| o.binary_search(n).is_ok()).count();
+        assert!(
+            on_i > 0 && on_i == on_o,
+            "{rim}: {on_i} inner, {on_o} outer"
+        );
+        assert!(on_i < i.len() / 4, "{rim}: {on_i} of {} nodes", i.len());
+    }
+
+    let quiet = |_: &str| {};
+    let b = stages::compute_hip_fe(&up, &rb, &quiet).expect("backed solve");
+    let h = stages::compute_hip_fe(&up, &rh, &quiet).expect("hollow solve");
+    for p in [&b, &h] {
+        let f = p.metrics["contact_force"] / p.metrics["applied_force"];
+        assert!((f - 1.0).abs() < 1e-4, "contact / applied = {f}");
+    }
+    let travel = |p: &arthro::runner::Product| {
+        let t = &p.summary["femur_translation_mm"];
+        (0..3)
+            .map(|k| t[k].as_f64().unwrap().powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let (tb, th) = (travel(&b), travel(&h));
+    eprintln!(
+        "femur travel {tb:.4} -> {th:.4} mm; peak {:.3} -> {:.3} MPa; area {:.1} -> {:.1} mm2",
+        b.metrics["peak_pressure"] * 1e-6,
+        h.metrics["peak_pressure"] * 1e-6,
+        b.metrics["contact_area"] * 1e6,
+        h.metrics["contact_area"] * 1e6
+    );
+    assert!(th > 1.2 * tb, "femur travel {tb} mm backed, {th} mm hollow");
+    assert!(h.metrics["peak_pressure"] < 0.95 * b.metrics["peak_pressure"]);
+    assert!(h.metrics["contact_area"] > 1.05 * b.metrics["contact_area"]);
+}
