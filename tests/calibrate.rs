@@ -230,3 +230,29 @@ fn calibrate_statement_errors() {
     assert!(all.contains("field `measured` given twice"), "{all}");
     assert!(errs.len() >= 7, "{all}");
 }
+
+/// A study without a sensor (the compression block) still has its
+/// measured case names checked, and a pressure map is refused: the study
+/// has nothing to compare it with.
+#[test]
+fn measurements_of_a_study_without_a_sensor_are_checked() {
+    let src = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/block_compression.study"),
+    )
+    .unwrap()
+        + "\ncalibrate soft { fit material.cartilage.G in [0.5 MPa, 3 MPa]\n measured = \"m.json\" }\n";
+    let s = study(&src);
+    let dir = tempfile::tempdir().unwrap();
+    let m = read_measured_text(
+        r#"{"cases": {
+            "confined/strain01": {"scalars": {"reaction_force": {"value": 5, "unit": "N"}}},
+            "confined/press": {"map": {"rows": 1, "cols": 2, "pitch": {"value": 1, "unit": "mm"}, "unit": "MPa", "values": [[0.1, 0.2]]}}
+        }}"#,
+    );
+    let e = fit(&s, &m, &dir.path().join("cache"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown case `confined/strain01`"), "{e}");
+    assert!(e.contains("confined/strain1"), "{e}");
+    assert!(e.contains("models no sensor"), "{e}");
+}

@@ -84,7 +84,9 @@ fn unknown_case_and_wrong_grid_are_reported_against_the_study() {
 } }"#;
     let m = parse_json("m.json", src, Path::new(".")).unwrap();
     let names = vec!["intact/flex0".to_string(), "defect/flex0".to_string()];
-    let e = m.check_against(&names, (29, 58, 1.27e-3)).unwrap_err();
+    let e = m
+        .check_against(&names, Some((29, 58, 1.27e-3)))
+        .unwrap_err();
     let text = e.to_string();
     assert_eq!(e.0.len(), 2, "{text}");
     assert!(

@@ -149,14 +149,12 @@ pub fn calibrate(
         .into_iter()
         .map(|c| c.name)
         .collect();
-    if let Some(grid) = sensor_grid(study) {
-        measured
-            .check_against(&all, grid)
-            .map_err(|source| CalibrationError::Measured {
-                name: name.clone(),
-                source,
-            })?;
-    }
+    measured
+        .check_against(&all, sensor_grid(study))
+        .map_err(|source| CalibrationError::Measured {
+            name: name.clone(),
+            source,
+        })?;
     let cases: Vec<String> = selected
         .iter()
         .map(|c| c.name.clone())

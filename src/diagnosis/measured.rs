@@ -670,12 +670,13 @@ pub fn parse_csv(file: &str, src: &str) -> Result<Measured, MeasuredErrors> {
 
 impl Measured {
     /// Check the data set against the study's case names and the nominal
-    /// sensor grid `(rows, cols, pitch m)`: unknown cases (with did-you-mean),
-    /// wrong grid sizes or pitch. Collects every problem.
+    /// sensor grid `(rows, cols, pitch m)` (`None`: the study has no
+    /// sensor, so a map cannot be compared): unknown cases (with
+    /// did-you-mean), wrong grid sizes or pitch. Collects every problem.
     pub fn check_against(
         &self,
         case_names: &[String],
-        grid: (usize, usize, f64),
+        grid: Option<(usize, usize, f64)>,
     ) -> Result<(), MeasuredErrors> {
         let mut errors = Vec::new();
         for (name, c) in &self.cases {
@@ -692,6 +693,15 @@ impl Measured {
                 errors.push(e(format!("unknown case `{name}`"), hint));
                 continue;
             }
+            let Some(grid) = grid else {
+                if c.map.is_some() {
+                    errors.push(e(
+                        format!("case `{name}`: a pressure map, but the study models no sensor"),
+                        Some("maps are compared on knee studies' film; give scalars here".into()),
+                    ));
+                }
+                continue;
+            };
             if let Some(m) = &c.map
                 && (m.rows != grid.0 || m.cols != grid.1)
             {

@@ -587,7 +587,7 @@ fn targets(
 ) -> Result<Vec<Option<Target>>, DiagnosisError> {
     let names = model.case_names();
     let spec = model.sensor();
-    measured.check_against(names, (spec.rows, spec.cols, spec.pitch))?;
+    measured.check_against(names, Some((spec.rows, spec.cols, spec.pitch)))?;
     let mut out = Vec::new();
     for n in names {
         let Some(c) = measured.cases.get(n) else {
