@@ -128,7 +128,16 @@ fn declared_candidates_are_checked() {
     assert!(e.contains("library"), "{e}");
     // the DEA reads no mesh settings
     let e = bad("candidate m { fit mesh.element_size in [1 mm, 3 mm] }");
-    assert!(e.contains("mesh"), "{e}");
+    assert!(e.contains("a candidate cannot fit `mesh`"), "{e}");
+    // a `*` fit needs a value in every entity it sets (the defect gives no
+    // `site_flexion`)
+    let e = bad("candidate site { fit variant.*.site_flexion in [5 deg, 30 deg] }");
+    assert!(e.contains("has no value in the study"), "{e}");
+    // a field made inert by a sibling fitted alongside
+    let e = bad(
+        "material soft = neo_hookean { G = 1 MPa, nu = 0.3 }\ncandidate kn { fit material.soft.K in [1 MPa, 20 MPa]\n fit material.soft.nu in [0.1, 0.45] }",
+    );
+    assert!(e.contains("gives or fits `K`"), "{e}");
     // three parameters
     let e = bad(
         "candidate three { fit load.flex0.force in [400 N, 600 N]\n fit load.flex10.force in [400 N, 600 N]\n fit load.flex30.force in [400 N, 600 N] }",
@@ -139,7 +148,8 @@ fn declared_candidates_are_checked() {
     assert!(e.contains("no effect") && e.contains("`K`"), "{e}");
     // an unknown field, with a suggestion
     let e = bad("candidate f { fit load.*.forse in [400 N, 600 N] }");
-    assert!(e.contains("force"), "{e}");
+    assert!(e.contains("not a numeric field of any load"), "{e}");
+    assert!(e.contains("`force`"), "{e}");
     // a `*` fit overlaps a single one
     let e = bad(
         "candidate twice { fit load.*.force in [400 N, 600 N]\n fit load.flex0.force in [400 N, 600 N] }",
@@ -154,4 +164,31 @@ fn declared_candidates_are_checked() {
     // a sweep cannot use `*`
     let e = bad("sweep load.*.force = [400 N, 500 N]");
     assert!(e.contains("a sweep names one entity"), "{e}");
+}
+
+#[test]
+fn declared_parameters_show_in_display_units() {
+    let src = format!(
+        "{STUDY}\ncandidate stiff_bone {{ fit specimen.knee.bone_k in [50 MPa, 300 MPa] }}\n\
+         candidate tilted {{ fit variant.defect.offset in [2 mm, 9 mm] }}\n"
+    );
+    let study = check_source(&src).unwrap();
+    let cands = candidates_of_study(&study, KneeDeaOptions::default(), 6);
+    let get = |n: &str| cands.iter().find(|c| c.name() == n).unwrap();
+    let k = &get("stiff_bone").params()[0];
+    assert_eq!(
+        (k.name.as_ref(), k.unit.as_ref()),
+        ("specimen.knee.bone_k", "MPa")
+    );
+    assert!(
+        (k.lo - 50.0).abs() < 1e-9 && (k.hi - 300.0).abs() < 1e-9,
+        "{k:?}"
+    );
+    assert!((k.base - 100.5).abs() < 1e-9 && k.log, "{k:?}");
+    let o = &get("tilted").params()[0];
+    assert_eq!(o.unit.as_ref(), "mm");
+    assert!(
+        (o.base - 6.5).abs() < 1e-9 && (o.lo - 2.0).abs() < 1e-9,
+        "{o:?}"
+    );
 }

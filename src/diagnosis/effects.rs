@@ -289,7 +289,7 @@ pub struct Declared<'a> {
     effect: &'a CandidateEffect,
     study: &'a Study,
     params: Vec<Param>,
-    /// Display value × factor = SI.
+    /// SI × factor = display value.
     factors: Vec<f64>,
     opts: KneeDeaOptions,
     subsamples: usize,
@@ -313,9 +313,9 @@ impl<'a> Declared<'a> {
             params.push(Param {
                 name: Cow::Owned(f.target.to_string()),
                 unit: Cow::Borrowed(unit),
-                lo: f.low / factor,
-                hi: f.high / factor,
-                base: b / factor,
+                lo: f.low * factor,
+                hi: f.high * factor,
+                base: b * factor,
                 log: f.low > 0.0,
             });
             factors.push(factor);
@@ -372,7 +372,7 @@ impl Candidate<'_> {
         match self {
             Candidate::Library(e) => Ok(Setting::Augment(e.augment(v))),
             Candidate::Declared(d) => {
-                let x: Vec<f64> = v.iter().zip(&d.factors).map(|(v, f)| v * f).collect();
+                let x: Vec<f64> = v.iter().zip(&d.factors).map(|(v, f)| v / f).collect();
                 let s = d.study.with_values(&d.effect.fits, &x);
                 let cases = super::knee_cases_of_study(&s)?;
                 if cases.len() != names.len() || cases.iter().zip(names).any(|(c, n)| c.0 != *n) {

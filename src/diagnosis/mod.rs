@@ -214,6 +214,10 @@ pub struct CandidateResult {
     /// Moving its parameters changes no prediction (screened out).
     #[serde(default)]
     pub inert: bool,
+    /// Why a study's candidate could not be evaluated (its model failed
+    /// at some parameter values), if it could not.
+    #[serde(default)]
+    pub failure: Option<String>,
     /// Parameter names with units.
     pub param_names: Vec<String>,
     /// Linearised explained share on the fit cases (screening).
@@ -787,12 +791,18 @@ pub fn diagnose_with(
     let (j0_fit, j0_held) = (p.objective(&fit, &base)?, p.objective(&held, &base)?);
     let mut results = Vec::new();
     for e in &lib {
-        let (screening_share, moved) = screen(&p, &fit, e, &r0)?;
-        let inert = !moved && inert(&p, &fit, e, &r0)?;
+        let screened = screen(&p, &fit, e, &r0)
+            .and_then(|(share, moved)| Ok((share, !moved && inert(&p, &fit, e, &r0)?)));
+        let (screening_share, inert, failure) = match screened {
+            Ok((share, inert)) => (share, inert, None),
+            Err(err) if e.is_declared() => (0.0, false, Some(format!("screening: {err}"))),
+            Err(err) => return Err(err),
+        };
         results.push(CandidateResult {
             effect: e.name().into(),
             declared: e.is_declared(),
             inert,
+            failure,
             param_names: e
                 .params()
                 .iter()
@@ -820,12 +830,26 @@ pub fn diagnose_with(
             .total_cmp(&results[a].screening_share)
             .then(a.cmp(&b))
     });
-    order.retain(|&ci| !results[ci].inert);
+    order.retain(|&ci| !results[ci].inert && results[ci].failure.is_none());
     for &ci in order.iter().take(opts.leaders) {
         let e = lib[ci];
-        let (u, jfit, traj) = calibrate(&p, &fit, e)?;
-        let v = values_at(e, &u);
-        let jh = p.objective(&held, &p.at(e, &v)?)?;
+        let fitted = (|| {
+            let (u, jfit, traj) = calibrate(&p, &fit, e)?;
+            let v = values_at(e, &u);
+            let jh = p.objective(&held, &p.at(e, &v)?)?;
+            let se = std_errors(&p, &fit, e, &u)?;
+            Ok::<_, DiagnosisError>((v, jfit, jh, se, traj))
+        })();
+        let (v, jfit, jh, se, traj) = match fitted {
+            Ok(f) => f,
+            // a study's candidate may reach parameter values its model
+            // cannot solve: reported, not fatal
+            Err(err) if e.is_declared() => {
+                results[ci].failure = Some(format!("calibration: {err}"));
+                continue;
+            }
+            Err(err) => return Err(err),
+        };
         let share = |j: f64, j0: f64| {
             if j0 > 0.0 {
                 1.0 - (j * j) / (j0 * j0)
@@ -837,7 +861,7 @@ pub fn diagnose_with(
         res.calibrated = true;
         res.fit_share = share(jfit, j0_fit);
         res.held_out_share = share(jh, j0_held);
-        res.std_error = std_errors(&p, &fit, e, &u)?;
+        res.std_error = se;
         res.params = v;
         res.trajectory = traj;
     }
@@ -1009,6 +1033,8 @@ impl Diagnosis {
                     .map(|(n, (v, e))| format!("{n} = {v:.4} ± {e:.2e}"))
                     .collect::<Vec<_>>()
                     .join(", ")
+            } else if let Some(f) = &r.failure {
+                format!("(failed: {f})")
             } else if r.inert {
                 "(inert here: changes no prediction, even at its bounds)".into()
             } else {

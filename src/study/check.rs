@@ -981,9 +981,21 @@ impl Checker {
                 ok = false;
                 continue;
             }
+            // fields the same item fits on an entity count as given
+            let fitted = |e: &Entity| -> Vec<String> {
+                items
+                    .iter()
+                    .filter(|g| {
+                        g.path.len() == 3
+                            && g.path[0].node == target.collection
+                            && (g.path[1].node == e.name || g.path[1].node == ParamPath::EVERY)
+                    })
+                    .map(|g| g.path[2].node.clone())
+                    .collect()
+            };
             if let Some(why) = entities_at(cols, &target)
                 .into_iter()
-                .find_map(|e| inert_reason(e, &target.field))
+                .find_map(|e| inert_reason(e, &target.field, &fitted(e)))
             {
                 self.err(
                     Diagnostic::new(format!("`{target}` has no effect"), f.path_span)
@@ -1127,11 +1139,12 @@ impl Checker {
         }
         let mut base = Vec::new();
         for (f, lit) in fits.iter().zip(&usable) {
-            let values: Vec<f64> = entities_at(cols, &f.target)
-                .into_iter()
+            let addressed = entities_at(cols, &f.target);
+            let values: Vec<f64> = addressed
+                .iter()
                 .filter_map(|e| e.number(&f.target.field))
                 .collect();
-            let Some(&v) = values.first() else {
+            let (Some(&v), true) = (values.first(), values.len() == addressed.len()) else {
                 self.err(
                     Diagnostic::new(
                         format!("`{}` has no value in the study", f.target),
@@ -1224,11 +1237,7 @@ impl Checker {
                 }
                 let list = c.list(coll);
                 // the first entity whose kind has the field (for its type)
-                let has = |e: &&Entity| {
-                    schema::block(coll)
-                        .and_then(|b| b.kinds.iter().find(|k| k.name == e.kind))
-                        .is_some_and(|k| k.fields.iter().any(|f| f.name == segs[2]))
-                };
+                let has = |e: &&Entity| schema::number_field(coll, &e.kind, segs[2]).is_some();
                 match list.iter().find(has).or(list.first()) {
                     Some(e) => (e, &path[2]),
                     None => {
@@ -1279,13 +1288,18 @@ impl Checker {
             .iter()
             .filter(|f| matches!(f.ty, FieldType::Number(_) | FieldType::Integer))
             .collect();
+        let every = segs.get(1) == Some(&ParamPath::EVERY) && !singleton;
         let Some(fs) = numeric.iter().find(|f| f.name == field_seg.node) else {
             return bad_path(
                 self,
-                format!(
-                    "`{}` is not a numeric field of {coll} `{}`",
-                    field_seg.node, entity.name
-                ),
+                if every {
+                    format!("`{}` is not a numeric field of any {coll}", field_seg.node)
+                } else {
+                    format!(
+                        "`{}` is not a numeric field of {coll} `{}`",
+                        field_seg.node, entity.name
+                    )
+                },
                 field_seg.span,
                 did_you_mean(&field_seg.node, numeric.iter().map(|f| f.name)),
             );
@@ -1298,7 +1312,7 @@ impl Checker {
         Some((
             ParamPath {
                 collection: coll.to_string(),
-                entity: if segs.get(1) == Some(&ParamPath::EVERY) && !singleton {
+                entity: if every {
                     ParamPath::EVERY.to_string()
                 } else {
                     entity.name.clone()
@@ -1808,9 +1822,7 @@ fn entities_at<'a>(c: &Collections<'a>, t: &ParamPath) -> Vec<&'a Entity> {
     list.iter()
         .filter(|e| {
             if t.entity == ParamPath::EVERY {
-                schema::block(&t.collection)
-                    .and_then(|b| b.kinds.iter().find(|k| k.name == e.kind))
-                    .is_some_and(|k| k.fields.iter().any(|f| f.name == t.field))
+                schema::number_field(&t.collection, &e.kind, &t.field).is_some()
             } else {
                 e.name == t.entity
             }
@@ -1818,17 +1830,17 @@ fn entities_at<'a>(c: &Collections<'a>, t: &ParamPath) -> Vec<&'a Entity> {
         .collect()
 }
 
-/// Why setting `field` of `e` would change nothing (a sibling field
-/// overrides it), if it would not.
-fn inert_reason(e: &Entity, field: &str) -> Option<String> {
-    let given = |k: &str| e.params.contains_key(k);
+/// Why setting `field` of `e` would change nothing (a sibling field,
+/// written or `fitted` alongside, overrides it), if it would not.
+fn inert_reason(e: &Entity, field: &str, fitted: &[String]) -> Option<String> {
+    let given = |k: &str| e.params.contains_key(k) || fitted.iter().any(|f| f == k);
     let flag = |k: &str| matches!(e.params.get(k), Some(Param::Flag(true)));
     match (e.kind.as_str(), field) {
         ("neo_hookean", "nu" | "K") if flag("incompressible") => {
             Some(format!("material `{}` is `incompressible`", e.name))
         }
         ("neo_hookean", "nu") if given("K") => Some(format!(
-            "material `{}` gives `K`, which sets the bulk modulus",
+            "material `{}` gives or fits `K`, which sets the bulk modulus",
             e.name
         )),
         ("synthetic_knee", "bone_k" | "bone_nu") if flag("rigid_bone") => {

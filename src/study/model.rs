@@ -120,7 +120,7 @@ pub struct Study {
 impl Study {
     /// A copy with the parameters at `targets` set to `values` (SI). An
     /// entity `*` sets the field on every entity of the collection whose
-    /// kind has it. Calibrations and candidates are dropped: the copy is
+    /// kind has it as a number of the target's dimension. Calibrations and candidates are dropped: the copy is
     /// one evaluation, not a study to calibrate again.
     pub fn with_values(&self, targets: &[Fit], values: &[f64]) -> Study {
         let mut s = self.clone();
@@ -128,10 +128,10 @@ impl Study {
         s.candidates.clear();
         for (f, &v) in targets.iter().zip(values) {
             let t = &f.target;
+            // `*`: only entities whose kind has this field as a number of
+            // this dimension (a vector `force` of another load kind is not it)
             let has_field = |e: &Entity| {
-                super::schema::block(&t.collection)
-                    .and_then(|b| b.kinds.iter().find(|k| k.name == e.kind))
-                    .is_some_and(|k| k.fields.iter().any(|fs| fs.name == t.field))
+                super::schema::number_field(&t.collection, &e.kind, &t.field) == Some(f.dim)
             };
             let entities: Vec<&mut Entity> = match t.collection.as_str() {
                 "mesh" => vec![&mut s.mesh],

@@ -126,9 +126,10 @@ const HIP_FIELDS: &[FieldSpec] = &[
     opt("femoral_thickness_variation", Number(D::LENGTH)),
     opt("acetabular_thickness_variation", Number(D::LENGTH)),
     opt("incongruity", Number(D::LENGTH)),
-    // backed: the cortical shells rest on their support (inner femoral and
-    // outer acetabular surface held); hollow: trabecular bone omitted, as in
-    // Anderson 2010, each shell held only along the rim of its patch
+    // FE with deformable bone. backed: the cortical shells rest on their
+    // support (inner femoral and outer acetabular surface held); hollow:
+    // trabecular bone omitted, as in Anderson 2010, each shell held only
+    // along the boundary of its meshed patch
     choice("bone_support", &["backed", "hollow"], "backed"),
     opt("femoral_cortical_thickness", Number(D::LENGTH)),
     opt("acetabular_cortical_thickness", Number(D::LENGTH)),
@@ -413,6 +414,23 @@ pub const BLOCKS: &[BlockSpec] = &[
 /// The spec of a block keyword.
 pub fn block(keyword: &str) -> Option<&'static BlockSpec> {
     BLOCKS.iter().find(|b| b.keyword == keyword)
+}
+
+/// The dimension of `field` of an entity of `kind` in `collection` when it
+/// is a number (a fit or sweep can set it), `None` when the kind has no
+/// such field or it is not a number (a vector `force`, a name).
+pub fn number_field(collection: &str, kind: &str, field: &str) -> Option<Dimension> {
+    block(collection)?
+        .kinds
+        .iter()
+        .find(|k| k.name == kind)?
+        .fields
+        .iter()
+        .find(|f| f.name == field)
+        .and_then(|f| match f.ty {
+            FieldType::Number(d) => Some(d),
+            _ => None,
+        })
 }
 
 /// Every keyword that may start an item, for "did you mean".
