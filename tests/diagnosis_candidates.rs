@@ -161,6 +161,9 @@ fn declared_candidates_are_checked() {
         e.contains("`doc` takes a string") && e.contains("unknown candidate field `tolerance`"),
         "{e}"
     );
+    // two candidates of one name
+    let e = bad("candidate load_cell { fit load.flex0.force in [400 N, 600 N] }");
+    assert!(e.contains("duplicate candidate name `load_cell`"), "{e}");
     // a sweep cannot use `*`
     let e = bad("sweep load.*.force = [400 N, 500 N]");
     assert!(e.contains("a sweep names one entity"), "{e}");

@@ -34,6 +34,18 @@ impl Checker {
         self.errors.push(d);
     }
 
+    /// Report `name` if a `what` (claim, calibration, ...) of that name was
+    /// seen before; remember it.
+    fn unique_name(&mut self, seen: &mut BTreeSet<String>, name: &Spanned<String>, what: &str) {
+        if !seen.insert(name.node.clone()) {
+            self.err(
+                Diagnostic::new(format!("duplicate {what} name `{}`", name.node), name.span)
+                    .expected(format!("each {what} needs its own name"))
+                    .hint("rename one of them"),
+            );
+        }
+    }
+
     fn run(&mut self, doc: &Document) -> Result<Study, Vec<Diagnostic>> {
         let mut study_block: Option<(Entity, Span)> = None;
         let mut by_keyword: BTreeMap<&str, Vec<Entity>> = BTreeMap::new();
@@ -283,16 +295,7 @@ impl Checker {
         let mut calibration_names = BTreeSet::new();
         let mut checked_calibrations = Vec::new();
         for c in calibrations {
-            if !calibration_names.insert(c.name.node.clone()) {
-                self.err(
-                    Diagnostic::new(
-                        format!("duplicate calibration name `{}`", c.name.node),
-                        c.name.span,
-                    )
-                    .expected("each calibration needs its own name")
-                    .hint("rename one of them"),
-                );
-            }
+            self.unique_name(&mut calibration_names, &c.name, "calibration");
             if let Some(cal) = self.calibration(c, &study_entities, &sweeps) {
                 checked_calibrations.push(cal);
             }
@@ -301,16 +304,7 @@ impl Checker {
         let mut candidate_names = BTreeSet::new();
         let mut checked_candidates = Vec::new();
         for c in candidates {
-            if !candidate_names.insert(c.name.node.clone()) {
-                self.err(
-                    Diagnostic::new(
-                        format!("duplicate candidate name `{}`", c.name.node),
-                        c.name.span,
-                    )
-                    .expected("each candidate needs its own name")
-                    .hint("rename one of them"),
-                );
-            }
+            self.unique_name(&mut candidate_names, &c.name, "candidate");
             if let Some(cand) = self.candidate(c, &study_entities, &sweeps) {
                 checked_candidates.push(cand);
             }
@@ -335,16 +329,7 @@ impl Checker {
         let mut claim_names = BTreeSet::new();
         let mut checked_claims = Vec::new();
         for c in claims {
-            if !claim_names.insert(c.name.node.clone()) {
-                self.err(
-                    Diagnostic::new(
-                        format!("duplicate claim name `{}`", c.name.node),
-                        c.name.span,
-                    )
-                    .expected("each claim needs its own name")
-                    .hint("rename one of them"),
-                );
-            }
+            self.unique_name(&mut claim_names, &c.name, "claim");
             if let Some(claim) = self.claim(c, &study_entities) {
                 checked_claims.push(claim);
             }
