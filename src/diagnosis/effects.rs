@@ -223,11 +223,6 @@ impl Effect {
         (self.apply)(v, &mut a);
         a
     }
-
-    /// Base parameter values.
-    pub fn base(&self) -> Vec<f64> {
-        self.params.iter().map(|p| p.base).collect()
-    }
 }
 
 impl Param {
@@ -337,14 +332,6 @@ impl Candidate<'_> {
         match self {
             Candidate::Library(e) => e.name,
             Candidate::Declared(d) => &d.effect.name,
-        }
-    }
-
-    /// What it models.
-    pub fn doc(&self) -> &str {
-        match self {
-            Candidate::Library(e) => e.doc,
-            Candidate::Declared(d) => &d.effect.doc,
         }
     }
 
