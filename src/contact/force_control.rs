@@ -18,6 +18,8 @@
 //!    converged position after every load step, so within a step it only
 //!    resists the step's *increment* (making the first iterations
 //!    well-posed), and it carries no force at the start of the next step.
+//!    When a step fails, the anchor goes back to where the last accepted
+//!    state put it, so the retry starts in equilibrium.
 //!    At λ = 1 the step is re-equilibrated with a relaxed anchor until the
 //!    spring force is below `rel_tol`·|applied force| (default 1e-8), so the
 //!    final state is the equilibrium of the unstabilised problem; the
@@ -44,6 +46,9 @@ pub struct GroundingSpring {
     applied: f64,
     rel_tol: f64,
     anchor: Mutex<[f64; 3]>,
+    /// The anchor the last accepted converged state was computed with
+    /// (restored when the next step fails).
+    anchor_equilibrium: Mutex<[f64; 3]>,
     last: Mutex<[f64; 3]>,
     relaxations: Mutex<usize>,
 }
@@ -71,6 +76,7 @@ impl GroundingSpring {
             applied: (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt(),
             rel_tol: 1e-8,
             anchor: Mutex::new([0.0; 3]),
+            anchor_equilibrium: Mutex::new([0.0; 3]),
             last: Mutex::new([0.0; 3]),
             relaxations: Mutex::new(0),
         })
@@ -179,6 +185,9 @@ impl Contribution for GroundingSpring {
         let t = state.rigid_translations[self.body];
         let relaxed = [t[0], t[1], t[2]];
         if state.load_factor < 1.0 - 1e-12 {
+            if let Ok(mut e) = self.anchor_equilibrium.lock() {
+                *e = *anchor;
+            }
             *anchor = relaxed;
             return Ok(false);
         }
@@ -192,5 +201,14 @@ impl Contribution for GroundingSpring {
         *n += 1;
         *anchor = relaxed;
         Ok(true)
+    }
+
+    fn step_abandoned(&self) {
+        if let (Ok(mut a), Ok(e)) = (self.anchor.lock(), self.anchor_equilibrium.lock()) {
+            *a = *e;
+        }
+        if let Ok(mut n) = self.relaxations.lock() {
+            *n = 0;
+        }
     }
 }

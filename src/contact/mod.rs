@@ -72,7 +72,9 @@
 //! compression without ill-conditioning. With [`Augmentation`] the
 //! multipliers are updated (Uzawa, λ ← ⟨λ − ε g⟩) after every converged
 //! load step, and at λ = 1 until the largest penetration is below the gap
-//! tolerance, so the final answer does not depend on ε.
+//! tolerance, so the final answer does not depend on ε. A failed step
+//! takes the last update back before it is retried, and later updates are
+//! damped (see the `multipliers` module).
 //!
 //! # Edges
 //! A slave node whose closest master point lies on a *boundary* edge of
@@ -97,6 +99,7 @@
 
 pub mod export;
 pub mod force_control;
+mod multipliers;
 pub mod search;
 pub mod sphere;
 pub mod surface;
@@ -109,6 +112,7 @@ use serde::{Deserialize, Serialize};
 use crate::fe::{Contribution, FeError, LocalBlock, Model, StateView};
 pub use force_control::GroundingSpring;
 
+use multipliers::Multipliers;
 use search::{BucketGrid, MasterHit, closest_master};
 pub use sphere::RigidSphere;
 pub use surface::{HexFace, Surface, Vec3, current_positions};
@@ -195,6 +199,12 @@ pub struct ContactParameters {
     /// curved masters such as the acetabulum.
     #[serde(default)]
     pub smooth_normals: bool,
+    /// Width, in the master quads' natural coordinates (2 = one element),
+    /// of the band past the master's boundary edges over which a slave
+    /// node's contact fades out instead of ending at the edge (see
+    /// [`search::project_past_boundary`]); 0 releases the node at the edge.
+    #[serde(default)]
+    pub edge_taper: f64,
 }
 
 fn check_pos(name: &str, v: f64) -> Result<f64, ContactError> {
@@ -378,10 +388,10 @@ pub struct NodeToSegment {
     pattern_margin: f64,
     max_penetration: f64,
     n_nodes: usize,
-    multipliers: Mutex<Vec<Vec<f64>>>,
-    updates_at_end: Mutex<usize>,
+    multipliers: Mutex<Multipliers<Vec<Vec<f64>>>>,
     shift: Option<(Vec<bool>, [f64; 3])>,
     smooth_normals: bool,
+    edge_taper: f64,
     /// Per pass and slave node: initial overclosure (≤ 0) subtracted from
     /// the gap (see [`NodeToSegment::adjust_initial_overclosure`]).
     offsets: Option<Vec<Vec<f64>>>,
@@ -414,6 +424,12 @@ impl NodeToSegment {
         params: &ContactParameters,
     ) -> Result<Self, ContactError> {
         check_augmentation(&params.augmentation)?;
+        if !(params.edge_taper.is_finite() && (0.0..=2.0).contains(&params.edge_taper)) {
+            return Err(ContactError::InvalidParameter(format!(
+                "edge taper must be in [0, 2] (got {})",
+                params.edge_taper
+            )));
+        }
         let x0 = current_positions(&model.nodes, &vec![[0.0; 3]; model.nodes.len()]);
         if slave.nodes.last().is_some_and(|&n| n >= model.nodes.len())
             || master.nodes.last().is_some_and(|&n| n >= model.nodes.len())
@@ -460,10 +476,10 @@ impl NodeToSegment {
             pattern_margin,
             max_penetration: hs.max(hm),
             n_nodes: model.nodes.len(),
-            multipliers: Mutex::new(multipliers),
-            updates_at_end: Mutex::new(0),
+            multipliers: Mutex::new(Multipliers::new(multipliers)),
             shift: None,
             smooth_normals: params.smooth_normals,
+            edge_taper: params.edge_taper,
             offsets: None,
         })
     }
@@ -547,6 +563,7 @@ impl NodeToSegment {
             let mut b = Vec3::zeros();
             for (e, &w) in ev[0].iter().zip(&self.passes[0].areas) {
                 if let Some(h) = e.hit {
+                    let w = w * h.weight;
                     a += w * h.normal * h.normal.transpose();
                     b -= w * h.gap * h.normal;
                 }
@@ -573,7 +590,7 @@ impl NodeToSegment {
 
     /// Number of augmented-Lagrangian updates performed at λ = 1.
     pub fn final_updates(&self) -> usize {
-        self.updates_at_end.lock().map_or(0, |g| *g)
+        self.multipliers.lock().map_or(0, |g| g.updates_at_end())
     }
 
     /// Stiffness of one average contact node of the first pass, ε·mean(A_s)
@@ -712,7 +729,8 @@ impl NodeToSegment {
                     .zip(normals.par_iter())
                     .enumerate()
                     .map(|(k, (&s, ns))| {
-                        let mut hit = closest_master(&pass.master, &xq, &grid, &x[s], ns);
+                        let mut hit =
+                            closest_master(&pass.master, &xq, &grid, &x[s], ns, self.edge_taper);
                         if let Some(h) = hit.as_mut() {
                             if let Some(nn) = &mn[pi] {
                                 let ql = pass.master.quad_local[h.quad];
@@ -752,7 +770,7 @@ impl NodeToSegment {
                 let a = pass.areas[k];
                 let (gap, p, f, face) = match e.hit {
                     Some(h) => {
-                        let p = (mult[pi][k] - self.penalty * h.gap).max(0.0);
+                        let p = h.weight * (mult[pi][k] - self.penalty * h.gap).max(0.0);
                         let f = pass.weight * p * a * h.normal;
                         face_f[h.quad] -= f;
                         hit_face[h.quad] |= p > 0.0;
@@ -830,12 +848,21 @@ impl NodeToSegment {
         &self,
         xl: &[Vec3; 5],
         corner: Option<&[Vec3; 4]>,
+        boundary: &[bool; 4],
         lam: f64,
         offset: f64,
         area: f64,
     ) -> [f64; 15] {
         let quad = [xl[1], xl[2], xl[3], xl[4]];
-        let pr = search::project_on_quad(&quad, &xl[0]);
+        let mut pr = search::project_on_quad(&quad, &xl[0]);
+        let mut weight = 1.0;
+        if !pr.inside
+            && let Some((pe, w)) =
+                search::project_past_boundary(&quad, &xl[0], boundary, self.edge_taper)
+        {
+            pr = pe;
+            weight = w;
+        }
         let (n, g) = match corner {
             Some(c) => smoothed_pairing(&pr, &xl[0], c),
             None if pr.inside => (pr.face_normal, (xl[0] - pr.point).dot(&pr.face_normal)),
@@ -848,7 +875,7 @@ impl NodeToSegment {
             }
         };
         let t = (lam - self.penalty * (g - offset)).max(0.0);
-        let f = t * area * n;
+        let f = weight * t * area * n;
         let mut r = [0.0; 15];
         for i in 0..3 {
             r[i] = -f[i];
@@ -869,6 +896,7 @@ impl NodeToSegment {
         &self,
         mut xl: [Vec3; 5],
         corner: Option<&[Vec3; 4]>,
+        boundary: &[bool; 4],
         lam: f64,
         offset: f64,
         area: f64,
@@ -879,9 +907,9 @@ impl NodeToSegment {
             let (nd, cc) = (col / 3, col % 3);
             let x0 = xl[nd][cc];
             xl[nd][cc] = x0 + h;
-            let rp = self.node_force(&xl, corner, lam, offset, area);
+            let rp = self.node_force(&xl, corner, boundary, lam, offset, area);
             xl[nd][cc] = x0 - h;
-            let rm = self.node_force(&xl, corner, lam, offset, area);
+            let rm = self.node_force(&xl, corner, boundary, lam, offset, area);
             xl[nd][cc] = x0;
             for (row, jr) in jac.iter_mut().enumerate() {
                 jr[col] = (rp[row] - rm[row]) / (2.0 * h);
@@ -943,10 +971,11 @@ impl Contribution for NodeToSegment {
                 // predictor as one at g = 0 does
                 let active = trial > 0.0 || h.gap <= TOUCH * self.pattern_margin;
                 let a = pass.areas[k] * pass.weight;
+                let aw = a * h.weight;
                 let q = mq[h.quad];
                 let sh = h.projection.shape;
                 if trial > 0.0 {
-                    let f = trial * a * h.normal;
+                    let f = trial * aw * h.normal;
                     for i in 0..3 {
                         residual[3 * s + i] -= f[i];
                         for c in 0..4 {
@@ -978,6 +1007,7 @@ impl Contribution for NodeToSegment {
                         let jac = self.node_tangent(
                             [x[s], x[q[0]], x[q[1]], x[q[2]], x[q[3]]],
                             corner.as_ref(),
+                            &pass.master.boundary_edge[h.quad],
                             mult[pi][k],
                             off,
                             a,
@@ -988,7 +1018,7 @@ impl Contribution for NodeToSegment {
                             }
                         }
                     } else {
-                        let kk = if active { self.penalty * a } else { 0.0 };
+                        let kk = if active { self.penalty * aw } else { 0.0 };
                         for r in 0..m {
                             for c in 0..m {
                                 matrix[r * m + c] = kk * gv[r] * gv[c];
@@ -1013,11 +1043,16 @@ impl Contribution for NodeToSegment {
             .lock()
             .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
         let mut pen = 0.0f64;
-        let mut next = mult.clone();
+        let mut next: Vec<Vec<f64>> = (**mult).clone();
         for (pi, e) in ev.iter().enumerate() {
             for (k, ek) in e.iter().enumerate() {
+                // a node fading out past the master's edge counts by its
+                // weight: its penetration is resisted only by that share
                 let (gap, lam) = match ek.hit {
-                    Some(h) => (h.gap, (mult[pi][k] - self.penalty * h.gap).max(0.0)),
+                    Some(h) => (
+                        h.weight * h.gap,
+                        (mult[pi][k] - self.penalty * h.gap).max(0.0),
+                    ),
                     None => (f64::INFINITY, 0.0),
                 };
                 if lam > 0.0 {
@@ -1026,43 +1061,14 @@ impl Contribution for NodeToSegment {
                 next[pi][k] = lam;
             }
         }
-        accept_multipliers(
-            &aug,
-            state.load_factor,
-            pen,
-            next,
-            &mut mult,
-            &self.updates_at_end,
-        )
+        Ok(mult.accept(&aug, state.load_factor, pen, next))
     }
-}
 
-/// The augmented-Lagrangian decision after a converged step, shared by the
-/// contact terms: on intermediate steps the new multipliers warm-start the
-/// next step; at λ = 1 they are taken (and the step re-equilibrated) while
-/// the largest penetration exceeds the gap tolerance and updates remain.
-pub(crate) fn accept_multipliers<T>(
-    aug: &Augmentation,
-    load_factor: f64,
-    max_penetration: f64,
-    next: T,
-    mult: &mut T,
-    updates_at_end: &Mutex<usize>,
-) -> Result<bool, FeError> {
-    if load_factor < 1.0 - 1e-12 {
-        *mult = next;
-        return Ok(false);
+    fn step_abandoned(&self) {
+        if let Ok(mut m) = self.multipliers.lock() {
+            m.step_abandoned();
+        }
     }
-    let mut n = updates_at_end
-        .lock()
-        .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
-    if max_penetration <= aug.gap_tolerance || *n >= aug.max_updates {
-        // keep the multipliers the equilibrium was computed with
-        return Ok(false);
-    }
-    *n += 1;
-    *mult = next;
-    Ok(true)
 }
 
 #[cfg(test)]
@@ -1190,5 +1196,78 @@ mod tests {
                 kv[i]
             );
         }
+    }
+
+    /// Total z residual on the slave (upper) block of [`two_blocks`] with
+    /// the upper block moved by `dx` along x and pressed 0.02 into the
+    /// lower one (its reference overlap), and the weight of node `probe`.
+    fn slave_force_z(c: &NodeToSegment, m: &Model, dx: f64) -> f64 {
+        let n = m.nodes.len();
+        let u: Vec<[f64; 3]> = (0..n)
+            .map(|i| if i < 18 { [0.0; 3] } else { [dx, 0.0, 0.0] })
+            .collect();
+        let bt: Vec<Vector3<f64>> = Vec::new();
+        let br: Vec<Matrix3<f64>> = Vec::new();
+        let view = StateView {
+            reference: &m.nodes,
+            displacements: &u,
+            load_factor: 1.0,
+            rigid_translations: &bt,
+            rigid_rotations: &br,
+        };
+        let mut r = vec![0.0; 3 * n];
+        c.assemble(&view, false, &mut r, &mut Vec::new()).unwrap();
+        (18..n).map(|i| r[3 * i + 2]).sum()
+    }
+
+    #[test]
+    fn a_node_sliding_past_the_master_edge_fades_out_with_the_taper() {
+        // the slave face spans x in [0.3, 1.2]; the master ends at x = 2
+        // (a boundary edge), so the slave's right nodes cross it at
+        // dx = 0.8; a taper of 0.5 in ξ is 0.25 in x on these unit quads
+        let (m, s, ma) = two_blocks();
+        let with = |taper: f64| {
+            let p = ContactParameters {
+                edge_taper: taper,
+                ..ContactParameters::default()
+            };
+            NodeToSegment::new(&m, &s, &ma, &p).unwrap()
+        };
+        let (tapered, abrupt) = (with(0.5), with(0.0));
+        let f0 = slave_force_z(&abrupt, &m, 0.5).abs();
+        assert!(f0 > 0.0);
+        let largest_jump = |c: &NodeToSegment| {
+            let mut prev = slave_force_z(c, &m, 0.7);
+            let mut jump = 0.0f64;
+            for i in 1..=500 {
+                let f = slave_force_z(c, &m, 0.7 + i as f64 * 1e-3);
+                jump = jump.max((f - prev).abs());
+                prev = f;
+            }
+            jump
+        };
+        let (jt, ja) = (largest_jump(&tapered), largest_jump(&abrupt));
+        // released at the edge, two of four nodes drop their force at once
+        assert!(ja > 0.4 * f0, "abrupt release: jump {ja} of {f0}");
+        // with the taper no step of 1e-3 changes the force by more than
+        // the smoothstep's slope allows (1.5 / 0.25 per unit x, half the
+        // force on the crossing nodes): ≈ 3e-3 · f0
+        assert!(jt < 5e-3 * f0, "tapered: jump {jt} of {f0}");
+        // inside the master and beyond the band the two agree exactly
+        for dx in [0.5, 0.79, 1.06, 1.2] {
+            let (a, b) = (
+                slave_force_z(&tapered, &m, dx),
+                slave_force_z(&abrupt, &m, dx),
+            );
+            assert!((a - b).abs() <= 1e-12 * f0, "dx {dx}: {a} vs {b}");
+        }
+        // halfway across the band the crossing nodes carry half their force
+        let mid = slave_force_z(&tapered, &m, 0.925);
+        let (inside, beyond) = (
+            slave_force_z(&tapered, &m, 0.79),
+            slave_force_z(&tapered, &m, 1.06),
+        );
+        let share = (mid - beyond) / (inside - beyond);
+        assert!((share - 0.5).abs() < 0.02, "share at mid-band {share}");
     }
 }

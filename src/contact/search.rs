@@ -63,8 +63,9 @@ fn finish(x: &[Vec3; 4], p: &Vec3, xi: f64, eta: f64, inside: bool) -> QuadProje
     }
 }
 
-/// Closest point of `p` on the bilinear quad with corners `x`.
-pub fn project_on_quad(x: &[Vec3; 4], p: &Vec3) -> QuadProjection {
+/// Stationary point (ξ, η) of ½|x(ξ,η) − p|² on the bilinear surface of
+/// the quad extended beyond its edges (|ξ|, |η| ≤ 3), if Newton converges.
+fn minimise(x: &[Vec3; 4], p: &Vec3) -> Option<(f64, f64)> {
     let twist = 0.25 * (x[0] - x[1] + x[2] - x[3]);
     let (mut xi, mut eta) = (0.0f64, 0.0f64);
     let mut converged = false;
@@ -90,11 +91,21 @@ pub fn project_on_quad(x: &[Vec3; 4], p: &Vec3) -> QuadProjection {
             break;
         }
     }
-    // generous tolerance: a node exactly on a boundary edge of the master
-    // (aligned meshes) must not flip between paired and unpaired with
-    // round-off, which would make Newton chatter
-    let tol = 1e-3;
-    if converged && xi.abs() <= 1.0 + tol && eta.abs() <= 1.0 + tol {
+    converged.then_some((xi, eta))
+}
+
+/// Tolerance in ξ, η within which a projection counts as inside its quad:
+/// generous, so that a node exactly on a boundary edge of the master
+/// (aligned meshes) does not flip between paired and unpaired with
+/// round-off, which would make Newton chatter.
+const INSIDE_TOL: f64 = 1e-3;
+
+/// Closest point of `p` on the bilinear quad with corners `x`.
+pub fn project_on_quad(x: &[Vec3; 4], p: &Vec3) -> QuadProjection {
+    if let Some((xi, eta)) = minimise(x, p)
+        && xi.abs() <= 1.0 + INSIDE_TOL
+        && eta.abs() <= 1.0 + INSIDE_TOL
+    {
         return finish(x, p, xi.clamp(-1.0, 1.0), eta.clamp(-1.0, 1.0), true);
     }
     // edges (vertices are their end points)
@@ -119,6 +130,78 @@ pub fn project_on_quad(x: &[Vec3; 4], p: &Vec3) -> QuadProjection {
     }
     let (_, bx, by) = best.unwrap_or((0.0, 0.0, 0.0));
     finish(x, p, bx, by, false)
+}
+
+/// How far past each edge of a quad the natural coordinates (ξ, η) lie:
+/// edges 0..4 are η = −1, ξ = +1, η = +1, ξ = −1 (the corner order).
+fn edge_excess(xi: f64, eta: f64) -> [f64; 4] {
+    [
+        (-1.0 - eta).max(0.0),
+        (xi - 1.0).max(0.0),
+        (eta - 1.0).max(0.0),
+        (-1.0 - xi).max(0.0),
+    ]
+}
+
+/// Weight of a pairing past the boundary edges of the master: 1 up to the
+/// edge, falling as 1 − 3s² + 2s³ (continuous with its slope at both
+/// ends) to 0 at `taper` beyond it in natural coordinates, s the excess
+/// over `taper`. See [`project_past_boundary`].
+pub fn edge_weight(xi: [f64; 2], boundary: &[bool; 4], taper: f64) -> f64 {
+    let ex = edge_excess(xi[0], xi[1]);
+    let s = (0..4)
+        .filter(|&e| boundary[e])
+        .map(|e| ex[e] / taper)
+        .fold(0.0f64, f64::max)
+        .min(1.0);
+    1.0 - s * s * (3.0 - 2.0 * s)
+}
+
+/// Projection of `p` on the bilinear extension of a quad past its
+/// boundary edges (`boundary[e]`: edge e has no neighbour on the master),
+/// up to `taper` in natural coordinates, with its [`edge_weight`].
+///
+/// Why: a slave node released the moment it slides past the edge of the
+/// master drops its whole contact force at once; where that happens under
+/// load (the rim and the fossa edge of the acetabular lunate) Newton cannot
+/// converge, because no load increment is small enough to step over the
+/// jump. Over the band the node keeps a fading contact with the extended
+/// surface, so its force goes to zero smoothly. `None` if the closest point
+/// of the extension lies past a non-boundary edge (a neighbour's case) or
+/// outside the band.
+pub fn project_past_boundary(
+    x: &[Vec3; 4],
+    p: &Vec3,
+    boundary: &[bool; 4],
+    taper: f64,
+) -> Option<(QuadProjection, f64)> {
+    if taper <= 0.0 || !boundary.iter().any(|b| *b) {
+        return None;
+    }
+    let (xi, eta) = minimise(x, p)?;
+    let ex = edge_excess(xi, eta);
+    let mut past = false;
+    for e in 0..4 {
+        if ex[e] <= INSIDE_TOL {
+            continue;
+        }
+        if !boundary[e] || ex[e] >= taper {
+            return None;
+        }
+        past = true;
+    }
+    if !past {
+        return None;
+    }
+    let clamp = |v: f64, lo_open: bool, hi_open: bool| {
+        let lo = if lo_open { -1.0 - taper } else { -1.0 };
+        let hi = if hi_open { 1.0 + taper } else { 1.0 };
+        v.clamp(lo, hi)
+    };
+    let xi = clamp(xi, boundary[3], boundary[1]);
+    let eta = clamp(eta, boundary[0], boundary[2]);
+    let w = edge_weight([xi, eta], boundary, taper);
+    Some((finish(x, p, xi, eta, true), w))
 }
 
 /// Uniform bucket grid over padded quad bounding boxes.
@@ -234,6 +317,9 @@ pub struct MasterHit {
     pub normal: Vec3,
     /// Signed normal gap (x_s − x_m)·n; negative = penetration.
     pub gap: f64,
+    /// Share of the node's contact force that acts: 1, or less in the
+    /// band past a boundary edge of the master ([`project_past_boundary`]).
+    pub weight: f64,
 }
 
 /// Closest master point of slave point `p`.
@@ -245,7 +331,10 @@ pub struct MasterHit {
 /// projections inside their quad, the one with the smallest distance wins;
 /// if none is inside, the closest edge/vertex point wins (ties: lower
 /// quad index). An edge/vertex point on the *boundary* of the master
-/// surface means the slave node is beyond the master: no pairing. For an
+/// surface means the slave node is beyond the master: it is paired with the
+/// extension of the closest boundary quad while it lies within `taper` of
+/// the edge ([`project_past_boundary`], with a weight below 1), and not
+/// paired beyond (nor at all when `taper` is 0). For an
 /// interior edge/vertex (convex ridge) the normal is the direction
 /// ±(p − x_m)/|p − x_m| that agrees with the face normal.
 pub fn closest_master(
@@ -254,6 +343,7 @@ pub fn closest_master(
     grid: &BucketGrid,
     p: &Vec3,
     slave_normal: &Vec3,
+    taper: f64,
 ) -> Option<MasterHit> {
     let mut best_in: Option<(usize, QuadProjection)> = None;
     let mut best_out: Option<(usize, QuadProjection)> = None;
@@ -279,6 +369,7 @@ pub fn closest_master(
             projection: pr,
             normal: n,
             gap: (p - pr.point).dot(&n),
+            weight: 1.0,
         });
     }
     let (q, pr) = best_out?;
@@ -293,7 +384,30 @@ pub fn closest_master(
         }
     };
     if (0..4).any(|e| on(e) && master.boundary_edge[q][e]) {
-        return None;
+        // past the master: the closest extension within the band, if any
+        let mut best: Option<(usize, QuadProjection, f64)> = None;
+        for &c in grid.candidates(p) {
+            let c = c as usize;
+            let Some((pe, w)) = project_past_boundary(&xq[c], p, &master.boundary_edge[c], taper)
+            else {
+                continue;
+            };
+            if pe.face_normal.dot(slave_normal) >= -0.1 {
+                continue;
+            }
+            if best.is_none_or(|(_, b, _)| pe.distance < b.distance) {
+                best = Some((c, pe, w));
+            }
+        }
+        let (c, pe, w) = best?;
+        let n = pe.face_normal;
+        return Some(MasterHit {
+            quad: c,
+            projection: pe,
+            normal: n,
+            gap: (p - pe.point).dot(&n),
+            weight: w,
+        });
     }
     let d = p - pr.point;
     let l = d.norm();
@@ -308,6 +422,7 @@ pub fn closest_master(
         projection: pr,
         normal: n,
         gap: d.dot(&n),
+        weight: 1.0,
     })
 }
 
@@ -369,5 +484,45 @@ mod tests {
         assert!(c.contains(&((4 * 10 + 6) as u32)));
         assert!(c.windows(2).all(|w| w[0] < w[1]));
         assert!(g.candidates(&Vec3::new(100.0, 0.0, 0.0)).is_empty());
+    }
+
+    #[test]
+    fn extension_past_a_boundary_edge_fades_out_and_stops_at_the_band() {
+        let x = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(2.0, 0.0, 0.0),
+            Vec3::new(2.0, 2.0, 0.0),
+            Vec3::new(0.0, 2.0, 0.0),
+        ];
+        // edge 1 (ξ = +1, x = 2) is a boundary; the others have neighbours
+        let open = [false, true, false, false];
+        let at =
+            |px: f64, py: f64| project_past_boundary(&x, &Vec3::new(px, py, -0.05), &open, 0.5);
+        assert!(
+            at(1.5, 1.0).is_none(),
+            "inside: the ordinary projection applies"
+        );
+        let (pr, w) = at(2.25, 1.0).unwrap();
+        assert!((pr.xi[0] - 1.25).abs() < 1e-9 && (pr.distance - 0.05).abs() < 1e-9);
+        assert!((w - 0.5).abs() < 1e-12, "midway across the band: {w}");
+        let (_, w_near) = at(2.01, 1.0).unwrap();
+        assert!(
+            w_near > 0.998,
+            "just past the edge the weight is ~1: {w_near}"
+        );
+        assert!(at(2.6, 1.0).is_none(), "beyond the band");
+        assert!(at(1.0, -0.2).is_none(), "past an edge with a neighbour");
+        assert!(project_past_boundary(&x, &Vec3::new(2.25, 1.0, 0.0), &open, 0.0).is_none());
+        // the weight is monotone and smooth at both ends of the band
+        assert_eq!(edge_weight([1.0, 0.0], &open, 0.5), 1.0);
+        assert_eq!(edge_weight([1.5, 0.0], &open, 0.5), 0.0);
+        let slope = |xi: f64| {
+            (edge_weight([xi + 1e-6, 0.0], &open, 0.5) - edge_weight([xi, 0.0], &open, 0.5)) / 1e-6
+        };
+        assert!(slope(1.0).abs() < 1e-4 && slope(1.5 - 2e-6).abs() < 1e-4);
+        assert!(
+            (slope(1.25) + 3.0).abs() < 1e-3,
+            "steepest at mid-band: 1.5/taper"
+        );
     }
 }

@@ -37,8 +37,7 @@ pub struct RigidSphere {
     max_penetration: f64,
     offset: [f64; 3],
     n_nodes: usize,
-    multipliers: Mutex<Vec<f64>>,
-    updates_at_end: Mutex<usize>,
+    multipliers: Mutex<super::Multipliers<Vec<f64>>>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -122,8 +121,7 @@ impl RigidSphere {
             max_penetration: h,
             offset: [0.0; 3],
             n_nodes: model.nodes.len(),
-            multipliers: Mutex::new(vec![0.0; n]),
-            updates_at_end: Mutex::new(0),
+            multipliers: Mutex::new(super::Multipliers::new(vec![0.0; n])),
         })
     }
 
@@ -145,7 +143,7 @@ impl RigidSphere {
 
     /// Number of augmented-Lagrangian updates performed at λ = 1.
     pub fn final_updates(&self) -> usize {
-        self.updates_at_end.lock().map_or(0, |g| *g)
+        self.multipliers.lock().map_or(0, |g| g.updates_at_end())
     }
 
     /// Pre-contact step: translates the sphere along `direction` (in the
@@ -403,13 +401,12 @@ impl Contribution for RigidSphere {
                 None => 0.0,
             })
             .collect();
-        super::accept_multipliers(
-            &aug,
-            state.load_factor,
-            pen,
-            next,
-            &mut mult,
-            &self.updates_at_end,
-        )
+        Ok(mult.accept(&aug, state.load_factor, pen, next))
+    }
+
+    fn step_abandoned(&self) {
+        if let Ok(mut m) = self.multipliers.lock() {
+            m.step_abandoned();
+        }
     }
 }

@@ -78,6 +78,13 @@ pub trait Contribution: Sync {
     fn step_converged(&self, _state: &StateView<'_>) -> Result<bool, FeError> {
         Ok(false)
     }
+
+    /// Called by the Newton driver when a load step failed and will be
+    /// retried (smaller) from the last converged state: the contribution
+    /// takes back what [`Contribution::step_converged`] changed after that
+    /// state was reached, so the retry starts in equilibrium. The default
+    /// does nothing.
+    fn step_abandoned(&self) {}
 }
 
 /// Upper bound on the re-equilibrations the Newton driver performs for

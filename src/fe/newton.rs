@@ -703,6 +703,9 @@ pub fn solve_with(
             Err(StepFail::Fatal(e)) => return Err(SolveError::Numerical(e)),
             Err(StepFail::Retry(msg)) => {
                 ctx.factor_at_base = false;
+                for c in ctx.extras {
+                    c.step_abandoned();
+                }
                 let iters = ctx
                     .history
                     .iterations

@@ -1421,6 +1421,14 @@ pub fn hip_fe_model(
     Ok((model, slave, master))
 }
 
+/// Band past the edges of the acetabular cartilage (its rim and the edge of
+/// the fossa) over which a femoral node's contact fades out, in the master
+/// quads' natural coordinates: 0.5 is a quarter of an element. Femoral
+/// nodes slide over those edges under load; released at the edge, they
+/// drop their force at once and Newton stalls (measured on the hollow
+/// conchoid, see `NodeToSegment` and `search::project_past_boundary`).
+pub const HIP_EDGE_TAPER: f64 = 0.5;
+
 /// The FE solve of a hip case with frictionless cartilage contact.
 pub fn compute_hip_fe(
     up: &HipMeshPayload,
@@ -1436,6 +1444,7 @@ pub fn compute_hip_fe(
             max_updates: 50,
         }),
         smooth_normals: true,
+        edge_taper: HIP_EDGE_TAPER,
         ..ContactParameters::default()
     };
     let mut pair =
