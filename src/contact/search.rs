@@ -322,6 +322,21 @@ pub struct MasterHit {
     pub weight: f64,
 }
 
+impl MasterHit {
+    /// Pairing of slave point `p` with the face point `pr` of quad `quad`:
+    /// the face normal is the contact normal.
+    fn on_face(quad: usize, pr: QuadProjection, p: &Vec3, weight: f64) -> Self {
+        let n = pr.face_normal;
+        Self {
+            quad,
+            projection: pr,
+            normal: n,
+            gap: (p - pr.point).dot(&n),
+            weight,
+        }
+    }
+}
+
 /// Closest master point of slave point `p`.
 ///
 /// Candidates are the quads the grid returns (all quads within the pad
@@ -363,14 +378,7 @@ pub fn closest_master(
         }
     }
     if let Some((q, pr)) = best_in {
-        let n = pr.face_normal;
-        return Some(MasterHit {
-            quad: q,
-            projection: pr,
-            normal: n,
-            gap: (p - pr.point).dot(&n),
-            weight: 1.0,
-        });
+        return Some(MasterHit::on_face(q, pr, p, 1.0));
     }
     let (q, pr) = best_out?;
     // which edges does the clamped point lie on?
@@ -400,14 +408,7 @@ pub fn closest_master(
             }
         }
         let (c, pe, w) = best?;
-        let n = pe.face_normal;
-        return Some(MasterHit {
-            quad: c,
-            projection: pe,
-            normal: n,
-            gap: (p - pe.point).dot(&n),
-            weight: w,
-        });
+        return Some(MasterHit::on_face(c, pe, p, w));
     }
     let d = p - pr.point;
     let l = d.norm();
