@@ -1200,7 +1200,7 @@ mod tests {
 
     /// Total z residual on the slave (upper) block of [`two_blocks`] with
     /// the upper block moved by `dx` along x and pressed 0.02 into the
-    /// lower one (its reference overlap), and the weight of node `probe`.
+    /// lower one (its reference overlap).
     fn slave_force_z(c: &NodeToSegment, m: &Model, dx: f64) -> f64 {
         let n = m.nodes.len();
         let u: Vec<[f64; 3]> = (0..n)
