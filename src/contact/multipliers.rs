@@ -26,6 +26,8 @@ impl Blend for Vec<f64> {
     fn towards(&self, next: &Self, w: f64) -> Self {
         self.iter()
             .zip(next)
+            // a full update takes `next` exactly (a + (b − a) may differ
+            // from b in the last bit), as before damping existed
             .map(|(a, b)| if w >= 1.0 { *b } else { a + w * (b - a) })
             .collect()
     }
@@ -88,8 +90,7 @@ impl<T: Blend> Multipliers<T> {
     ) -> bool {
         if load_factor < 1.0 - 1e-12 {
             self.equilibrium = self.current.clone();
-            self.current = self.current.towards(&next, self.fraction);
-            self.fraction = (2.0 * self.fraction).min(1.0);
+            self.take(&next);
             return false;
         }
         if max_penetration <= aug.gap_tolerance || self.updates_at_end >= aug.max_updates {
@@ -97,9 +98,15 @@ impl<T: Blend> Multipliers<T> {
             return false;
         }
         self.updates_at_end += 1;
-        self.current = self.current.towards(&next, self.fraction);
-        self.fraction = (2.0 * self.fraction).min(1.0);
+        self.take(&next);
         true
+    }
+
+    /// Moves the multipliers a fraction ω towards `next`, and lets ω grow
+    /// back towards 1.
+    fn take(&mut self, next: &T) {
+        self.current = self.current.towards(next, self.fraction);
+        self.fraction = (2.0 * self.fraction).min(1.0);
     }
 
     /// A step failed and will be retried from the last accepted state:

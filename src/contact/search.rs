@@ -193,13 +193,17 @@ pub fn project_past_boundary(
     if !past {
         return None;
     }
-    let clamp = |v: f64, lo_open: bool, hi_open: bool| {
-        let lo = if lo_open { -1.0 - taper } else { -1.0 };
-        let hi = if hi_open { 1.0 + taper } else { 1.0 };
-        v.clamp(lo, hi)
+    // within INSIDE_TOL of an edge with a neighbour: on that edge, as in
+    // `project_on_quad` (the loop above bounds the open sides)
+    let onto = |v: f64, lo_open: bool, hi_open: bool| {
+        if (v < -1.0 && !lo_open) || (v > 1.0 && !hi_open) {
+            v.clamp(-1.0, 1.0)
+        } else {
+            v
+        }
     };
-    let xi = clamp(xi, boundary[3], boundary[1]);
-    let eta = clamp(eta, boundary[0], boundary[2]);
+    let xi = onto(xi, boundary[3], boundary[1]);
+    let eta = onto(eta, boundary[0], boundary[2]);
     let w = edge_weight([xi, eta], boundary, taper);
     Some((finish(x, p, xi, eta, true), w))
 }
