@@ -88,12 +88,17 @@ struct Run {
     force: f64,
     spring: f64,
     iterations: usize,
+    factorisations: usize,
     steps: usize,
     seconds: f64,
     top_szz: f64,
 }
 
 fn force_controlled(params: &ContactParameters) -> Run {
+    force_controlled_with(params, &SolverSettings::default())
+}
+
+fn force_controlled_with(params: &ContactParameters, settings: &SolverSettings) -> Run {
     let (mut m, faces, _) = layer();
     let c = m.nodes.len();
     let centre = [0.0, 0.0, H + R + GAP0];
@@ -110,7 +115,7 @@ fn force_controlled(params: &ContactParameters) -> Run {
     let spring = GroundingSpring::automatic(&m, 0, sphere.node_stiffness()).unwrap();
     let extras: [&dyn Contribution; 2] = [&sphere, &spring];
     let t0 = Instant::now();
-    let sol = solve_with(&m, &SolverSettings::default(), &extras, None).unwrap();
+    let sol = solve_with(&m, settings, &extras, None).unwrap();
     let seconds = t0.elapsed().as_secs_f64();
     let res = sphere.results(&m, &sol.displacements).unwrap();
     let centre_now = sphere.centre_position(&m, &sol.displacements).unwrap();
@@ -140,6 +145,7 @@ fn force_controlled(params: &ContactParameters) -> Run {
         force: -res.total_force[2],
         spring: (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt(),
         iterations: sol.history.iterations.len(),
+        factorisations: sol.history.numeric_factorizations,
         steps: sol.history.steps.len(),
         seconds,
         top_szz: szz,
@@ -210,6 +216,64 @@ fn peers_benchmark_force_control_from_gap() {
     assert!(
         (f - LOAD).abs() <= 1e-3 * LOAD,
         "displacement-controlled force {f}"
+    );
+}
+
+/// Lagged factorisation (`SolverSettings::factor_reuse`) against the exact
+/// Newton method it stands in for: on the peers' benchmark with augmented
+/// Lagrangian, Newton–Krylov that keeps a factorised tangent for up to 4
+/// iterations must reach the state of Newton–Krylov that refactorises
+/// every iteration (same indentation and contact force to 1e-6, far below
+/// any physical tolerance; both stop at a relative residual of 1e-8), with
+/// fewer factorisations.
+#[test]
+fn lagged_factorisation_reaches_the_exact_newton_state() {
+    let al = ContactParameters {
+        augmentation: Some(Augmentation {
+            gap_tolerance: 1e-3,
+            max_updates: 30,
+        }),
+        ..Default::default()
+    };
+    let exact = SolverSettings {
+        krylov_iterations: 10,
+        ..Default::default()
+    };
+    let lagged = SolverSettings {
+        factor_reuse: 4,
+        ..exact.clone()
+    };
+    let a = force_controlled_with(&al, &exact);
+    let b = force_controlled_with(&al, &lagged);
+    report("refactorised every iteration", &a);
+    report("lagged factorisation", &b);
+    println!(
+        "numeric factorisations: {} (every iteration) vs {} (lagged)",
+        a.factorisations, b.factorisations
+    );
+    assert!(
+        (a.indentation - b.indentation).abs() <= 1e-6 * a.indentation,
+        "indentation {} vs {}",
+        a.indentation,
+        b.indentation
+    );
+    assert!(
+        (a.force - b.force).abs() <= 1e-6 * a.force,
+        "force {} vs {}",
+        a.force,
+        b.force
+    );
+    assert!(
+        (a.peak - b.peak).abs() <= 1e-5 * a.peak,
+        "peak {} vs {}",
+        a.peak,
+        b.peak
+    );
+    assert!(
+        b.factorisations < a.factorisations,
+        "lagged {} ≥ exact {} factorisations",
+        b.factorisations,
+        a.factorisations
     );
 }
 

@@ -3,7 +3,9 @@
 //! Newton progress printed, and the contact force checked against the load.
 //! `HIPFE_CASE` picks the case (default `ssm/walking`), `HIPFE_STUDY` the
 //! study file (default the coarse study), `HIPFE_TOL` / `HIPFE_STEP`
-//! override the Newton tolerances and first step.
+//! override the Newton tolerances and first step, `HIPFE_ORDERING=amd`
+//! the fill-reducing ordering, `HIPFE_REUSE` / `HIPFE_KRYLOV` the lagged
+//! factorisation and the GMRES iterations.
 //! Run with `cargo test --release --test hip_fe_contact -- --ignored --nocapture`.
 
 use arthro::runner::stages;
@@ -34,10 +36,23 @@ fn hip_fe_contact_case() {
         recipe.settings.displacement_tol = t;
         recipe.settings.energy_tol = t * t;
     }
+    if let Ok(v) = std::env::var("HIPFE_ORDERING") {
+        recipe.settings.ordering = match v.as_str() {
+            "amd" => arthro::fe::Ordering::Amd,
+            _ => arthro::fe::Ordering::NestedDissection,
+        };
+    }
+    if let Ok(v) = std::env::var("HIPFE_REUSE") {
+        recipe.settings.factor_reuse = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("HIPFE_KRYLOV") {
+        recipe.settings.krylov_iterations = v.parse().unwrap();
+    }
     if let Ok(v) = std::env::var("HIPFE_STEP") {
         recipe.settings.initial_step = v.parse().unwrap();
     }
-    let progress = |line: &str| eprintln!("{line}");
+    let start = std::time::Instant::now();
+    let progress = |line: &str| eprintln!("[{:7.1} s] {line}", start.elapsed().as_secs_f64());
     let product = stages::compute_hip_fe(&up, &recipe, &progress).expect("hip FE contact solve");
     eprintln!("{:#?}", product.metrics);
     let f = product.metrics["contact_force"] / product.metrics["applied_force"];

@@ -854,15 +854,7 @@ impl NodeToSegment {
         area: f64,
     ) -> [f64; 15] {
         let quad = [xl[1], xl[2], xl[3], xl[4]];
-        let mut pr = search::project_on_quad(&quad, &xl[0]);
-        let mut weight = 1.0;
-        if !pr.inside
-            && let Some((pe, w)) =
-                search::project_past_boundary(&quad, &xl[0], boundary, self.edge_taper)
-        {
-            pr = pe;
-            weight = w;
-        }
+        let (pr, weight) = search::project_tapered(&quad, &xl[0], boundary, self.edge_taper);
         let (n, g) = match corner {
             Some(c) => smoothed_pairing(&pr, &xl[0], c),
             None if pr.inside => (pr.face_normal, (xl[0] - pr.point).dot(&pr.face_normal)),

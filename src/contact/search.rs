@@ -166,8 +166,12 @@ pub fn edge_weight(xi: [f64; 2], boundary: &[bool; 4], taper: f64) -> f64 {
 /// load (the rim and the fossa edge of the acetabular lunate) Newton cannot
 /// converge, because no load increment is small enough to step over the
 /// jump. Over the band the node keeps a fading contact with the extended
-/// surface, so its force goes to zero smoothly. `None` if the closest point
-/// of the extension lies past a non-boundary edge (a neighbour's case) or
+/// surface, so its force goes to zero smoothly. The band starts at the
+/// edge itself (not at the 1e-3 inside tolerance of [`project_on_quad`]):
+/// a node clamped onto the edge up to that tolerance and then moved onto
+/// the extension would jump by 1e-3 in ξ, enough to stall Newton at full
+/// density. `None` if the point lies on the quad, if the closest point of
+/// the extension lies past a non-boundary edge (a neighbour's case) or
 /// outside the band.
 pub fn project_past_boundary(
     x: &[Vec3; 4],
@@ -182,7 +186,7 @@ pub fn project_past_boundary(
     let ex = edge_excess(xi, eta);
     let mut past = false;
     for e in 0..4 {
-        if ex[e] <= INSIDE_TOL {
+        if ex[e] <= if boundary[e] { 0.0 } else { INSIDE_TOL } {
             continue;
         }
         if !boundary[e] || ex[e] >= taper {
@@ -206,6 +210,23 @@ pub fn project_past_boundary(
     let eta = onto(eta, boundary[0], boundary[2]);
     let w = edge_weight([xi, eta], boundary, taper);
     Some((finish(x, p, xi, eta, true), w))
+}
+
+/// Projection of `p` on quad `x` as tapered contact sees it, with the
+/// share of the contact force that acts: within the band past a boundary
+/// edge, on the extension ([`project_past_boundary`]); otherwise the
+/// closest point of the quad, weight 1. One rule for the pairing search
+/// and for the node tangent, so the two agree.
+pub fn project_tapered(
+    x: &[Vec3; 4],
+    p: &Vec3,
+    boundary: &[bool; 4],
+    taper: f64,
+) -> (QuadProjection, f64) {
+    match project_past_boundary(x, p, boundary, taper) {
+        Some(hit) => hit,
+        None => (project_on_quad(x, p), 1.0),
+    }
 }
 
 /// Uniform bucket grid over padded quad bounding boxes.
@@ -349,11 +370,11 @@ impl MasterHit {
 /// or a face at more than ~84° to the slave surface) is skipped. Among
 /// projections inside their quad, the one with the smallest distance wins;
 /// if none is inside, the closest edge/vertex point wins (ties: lower
-/// quad index). An edge/vertex point on the *boundary* of the master
-/// surface means the slave node is beyond the master: it is paired with the
-/// extension of the closest boundary quad while it lies within `taper` of
-/// the edge ([`project_past_boundary`], with a weight below 1), and not
-/// paired beyond (nor at all when `taper` is 0). For an
+/// quad index). The band of width `taper` past a boundary edge of the
+/// master counts as part of its quad, with a weight below 1
+/// ([`project_tapered`]). An edge/vertex point on the *boundary* of the
+/// master surface outside every band means the slave node is beyond the
+/// master: it is not paired (nor past the edge at all when `taper` is 0). For an
 /// interior edge/vertex (convex ridge) the normal is the direction
 /// ±(p − x_m)/|p − x_m| that agrees with the face normal.
 pub fn closest_master(
@@ -364,25 +385,24 @@ pub fn closest_master(
     slave_normal: &Vec3,
     taper: f64,
 ) -> Option<MasterHit> {
-    let mut best_in: Option<(usize, QuadProjection)> = None;
+    let mut best_in: Option<(usize, QuadProjection, f64)> = None;
     let mut best_out: Option<(usize, QuadProjection)> = None;
     for &q in grid.candidates(p) {
         let q = q as usize;
-        let pr = project_on_quad(&xq[q], p);
+        let (pr, w) = project_tapered(&xq[q], p, &master.boundary_edge[q], taper);
         if pr.face_normal.dot(slave_normal) >= -0.1 {
             continue;
         }
-        let slot = if pr.inside {
-            &mut best_in
-        } else {
-            &mut best_out
-        };
-        if slot.is_none_or(|(_, b)| pr.distance < b.distance) {
-            *slot = Some((q, pr));
+        if pr.inside {
+            if best_in.is_none_or(|(_, b, _)| pr.distance < b.distance) {
+                best_in = Some((q, pr, w));
+            }
+        } else if best_out.is_none_or(|(_, b)| pr.distance < b.distance) {
+            best_out = Some((q, pr));
         }
     }
-    if let Some((q, pr)) = best_in {
-        return Some(MasterHit::on_face(q, pr, p, 1.0));
+    if let Some((q, pr, w)) = best_in {
+        return Some(MasterHit::on_face(q, pr, p, w));
     }
     let (q, pr) = best_out?;
     // which edges does the clamped point lie on?
@@ -396,23 +416,8 @@ pub fn closest_master(
         }
     };
     if (0..4).any(|e| on(e) && master.boundary_edge[q][e]) {
-        // past the master: the closest extension within the band, if any
-        let mut best: Option<(usize, QuadProjection, f64)> = None;
-        for &c in grid.candidates(p) {
-            let c = c as usize;
-            let Some((pe, w)) = project_past_boundary(&xq[c], p, &master.boundary_edge[c], taper)
-            else {
-                continue;
-            };
-            if pe.face_normal.dot(slave_normal) >= -0.1 {
-                continue;
-            }
-            if best.is_none_or(|(_, b, _)| pe.distance < b.distance) {
-                best = Some((c, pe, w));
-            }
-        }
-        let (c, pe, w) = best?;
-        return Some(MasterHit::on_face(c, pe, p, w));
+        // past the master and beyond every quad's band: no pairing
+        return None;
     }
     let d = p - pr.point;
     let l = d.norm();
@@ -529,5 +534,41 @@ mod tests {
             (slope(1.25) + 3.0).abs() < 1e-3,
             "steepest at mid-band: 1.5/taper"
         );
+    }
+
+    /// A node sliding across a boundary edge in steps of 1e-5 (ξ units)
+    /// moves its contact point continuously, through the 1e-3 inside
+    /// tolerance of `project_on_quad`, where the point used to jump from
+    /// the clamped edge onto the extension by 1e-3.
+    #[test]
+    fn crossing_a_boundary_edge_moves_the_contact_point_continuously() {
+        let x = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(2.0, 0.0, 0.1),
+            Vec3::new(2.0, 2.0, 0.0),
+            Vec3::new(0.0, 2.0, 0.0),
+        ];
+        let open = [false, true, false, false];
+        let mut prev: Option<(Vec3, f64)> = None;
+        let mut largest = 0.0f64;
+        for i in 0..3000 {
+            let p = Vec3::new(1.995 + 1e-5 * i as f64, 1.0, 0.2);
+            let (pr, w) = project_tapered(&x, &p, &open, 0.5);
+            if let Some((q, wq)) = prev {
+                largest = largest.max((pr.point - q).norm());
+                assert!(
+                    (w - wq).abs() < 1e-5,
+                    "weight jumps at step {i}: {wq} -> {w}"
+                );
+            }
+            prev = Some((pr.point, w));
+        }
+        assert!(
+            largest < 5e-5,
+            "the contact point jumps by {largest} for a 1e-5 move"
+        );
+        // without a taper the point stays clamped on the edge
+        let (pr, w) = project_tapered(&x, &Vec3::new(2.003, 1.0, 0.2), &open, 0.0);
+        assert!(w == 1.0 && (pr.xi[0] - 1.0).abs() < 1e-12 && !pr.inside);
     }
 }

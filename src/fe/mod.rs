@@ -155,6 +155,17 @@ pub struct SolverSettings {
     /// GMRES iteration.
     #[serde(default)]
     pub krylov_iterations: usize,
+    /// Lagged factorisation (0 = off; needs `krylov_iterations` > 0): a
+    /// factorised tangent keeps preconditioning GMRES for up to this many
+    /// Newton iterations, which then assemble only the residual. GMRES on
+    /// the exact Jacobian action keeps the Newton step exact to the forcing
+    /// tolerance; when it misses that tolerance within `krylov_iterations`
+    /// the next iteration refactorises. For models where one sparse
+    /// factorisation costs many GMRES iterations (the full-density hip,
+    /// 143,448 equations: 15–20 s against 0.4 s for one residual assembly
+    /// and one pair of triangular solves).
+    #[serde(default)]
+    pub factor_reuse: usize,
 }
 
 impl Default for SolverSettings {
@@ -177,6 +188,7 @@ impl Default for SolverSettings {
             ordering: Ordering::NestedDissection,
             assembly_chunk: 2048,
             krylov_iterations: 0,
+            factor_reuse: 0,
         }
     }
 }
@@ -192,6 +204,10 @@ pub enum Ordering {
     /// 2.7× relative to AMD.
     #[default]
     NestedDissection,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 /// Norms of one Newton iteration (recorded and passed to the progress callback).
@@ -213,6 +229,10 @@ pub struct IterationReport {
     pub line_search: f64,
     /// Factorisation used.
     pub factor: FactorKind,
+    /// True when this iteration factorised the tangent; false when it
+    /// reused an earlier factorisation as preconditioner (`factor_reuse`).
+    #[serde(default = "default_true")]
+    pub factorised: bool,
     /// True when the symbolic factorisation was (re)computed in this iteration.
     pub symbolic_refactored: bool,
     /// Seconds in assembly (residual + tangent) for this iteration.

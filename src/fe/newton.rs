@@ -96,6 +96,13 @@ struct Ctx<'a, 'm> {
     progress: Progress<'a>,
     /// The held factorisation belongs to the last converged state.
     factor_at_base: bool,
+    /// Newton iterations the held factorisation has served since it was
+    /// computed (`SolverSettings::factor_reuse`).
+    factor_age: usize,
+    /// Kind of the held factorisation.
+    factor_kind: FactorKind,
+    /// The last GMRES correction missed its tolerance: refactorise.
+    factor_stale: bool,
     /// Reference norms (‖R_0‖, |δu_0·R_0|, accumulated increment) of the last
     /// converged step, for re-equilibrations at the same λ.
     last_refs: (f64, f64, Vec<f64>),
@@ -175,8 +182,8 @@ impl Ctx<'_, '_> {
     /// stopped when ‖R + J δ‖ ≤ η ‖R‖ (η the inexact-Newton forcing term,
     /// see the caller) or after
     /// `krylov_iterations`. Leaves `du` unchanged when a perturbed state is
-    /// inadmissible or GMRES does not improve on it. Sequential and
-    /// deterministic.
+    /// inadmissible or GMRES does not improve on it. Returns whether the
+    /// tolerance was met. Sequential and deterministic.
     fn krylov_correct(
         &mut self,
         state: &State,
@@ -184,21 +191,21 @@ impl Ctx<'_, '_> {
         r: &[f64],
         du: &mut [f64],
         forcing: f64,
-    ) {
+    ) -> bool {
         let m = self.settings.krylov_iterations;
         let b: Vec<f64> = r.iter().map(|v| -v).collect();
         let bnorm = norm(&b);
         if bnorm == 0.0 {
-            return;
+            return true;
         }
         let Some(j0) = self.jacobian_action(state, du, r, lambda) else {
-            return;
+            return false;
         };
         let r0: Vec<f64> = b.iter().zip(&j0).map(|(a, c)| a - c).collect();
         let beta = norm(&r0);
         let target = forcing * bnorm;
         if beta <= target {
-            return;
+            return true;
         }
         let mut vs: Vec<Vec<f64>> = vec![r0.iter().map(|x| x / beta).collect()];
         let mut zs: Vec<Vec<f64>> = Vec::new();
@@ -247,7 +254,7 @@ impl Ctx<'_, '_> {
             vs.push(w.iter().map(|x| x / wn).collect());
         }
         if k_used == 0 || g[k_used].abs() >= beta {
-            return;
+            return false;
         }
         let mut y = vec![0.0; k_used];
         for i in (0..k_used).rev() {
@@ -262,6 +269,7 @@ impl Ctx<'_, '_> {
                 *d += yi * zk;
             }
         }
+        g[k_used].abs() <= target
     }
 
     /// Symbolic analysis of the current pattern with the configured ordering.
@@ -370,7 +378,11 @@ impl Ctx<'_, '_> {
                     StepFail::Fatal(FeError::LinearSolver("pattern missing".into()))
                 })?;
             match self.solver.factorize(&pat.csc) {
-                Ok(_) => {}
+                Ok(k) => {
+                    self.factor_kind = k;
+                    self.factor_age = 0;
+                    self.factor_stale = false;
+                }
                 Err(e) => {
                     if self.history.steps.is_empty() {
                         return Err(StepFail::Fatal(e));
@@ -439,8 +451,22 @@ impl Ctx<'_, '_> {
         let (mut r0, mut e0) = (0.0, 0.0);
         let mut r_prev = 0.0f64;
         for it in 0..st.max_iterations {
+            // lagged factorisation: reuse the held factor as preconditioner
+            // while it is young and GMRES met its tolerance with it
+            let factorise = st.krylov_iterations == 0
+                || self.factor_age >= st.factor_reuse
+                || self.factor_stale;
             let t0 = Instant::now();
-            let (a, t_sym, refactored) = self.assemble_k(&trial, lambda)?;
+            let (a, t_sym, refactored) = if factorise {
+                self.assemble_k(&trial, lambda)?
+            } else {
+                let a = self
+                    .asm
+                    .assemble(&trial, lambda, false, self.extras)
+                    .map_err(|e| StepFail::Retry(e.to_string()))?
+                    .0;
+                (a, 0.0, false)
+            };
             let t_asm = t0.elapsed().as_secs_f64() - t_sym;
             let rnorm = norm(&a.r_eq);
             if !rnorm.is_finite() {
@@ -453,22 +479,28 @@ impl Ctx<'_, '_> {
                 return Err(StepFail::Retry(format!("residual diverged ({rnorm:e})")));
             }
             let tn = Instant::now();
-            let pat =
-                self.asm.pattern.as_ref().ok_or_else(|| {
+            if factorise {
+                let pat = self.asm.pattern.as_ref().ok_or_else(|| {
                     StepFail::Fatal(FeError::LinearSolver("pattern missing".into()))
                 })?;
-            let kind = match self.solver.factorize(&pat.csc) {
-                Ok(k) => k,
-                Err(e) => {
-                    if attempt == 0 && it == 0 && self.history.steps.is_empty() {
-                        return Err(StepFail::Fatal(e));
+                let kind = match self.solver.factorize(&pat.csc) {
+                    Ok(k) => k,
+                    Err(e) => {
+                        if attempt == 0 && it == 0 && self.history.steps.is_empty() {
+                            return Err(StepFail::Fatal(e));
+                        }
+                        return Err(StepFail::Retry(e.to_string()));
                     }
-                    return Err(StepFail::Retry(e.to_string()));
+                };
+                if kind == FactorKind::Ldlt {
+                    self.history.ldlt_fallbacks += 1;
                 }
-            };
-            if kind == FactorKind::Ldlt {
-                self.history.ldlt_fallbacks += 1;
+                self.factor_kind = kind;
+                self.factor_age = 0;
+                self.factor_stale = false;
             }
+            self.factor_age += 1;
+            let kind = self.factor_kind;
             let t_num = tn.elapsed().as_secs_f64();
             let tsv = Instant::now();
             let mut du: Vec<f64> = a.r_eq.iter().map(|v| -v).collect();
@@ -483,7 +515,8 @@ impl Ctx<'_, '_> {
                 } else {
                     (0.9 * (rnorm / r_prev).powi(2)).clamp(1e-8, 1e-2)
                 };
-                self.krylov_correct(&trial, lambda, &a.r_eq, &mut du, forcing);
+                let met = self.krylov_correct(&trial, lambda, &a.r_eq, &mut du, forcing);
+                self.factor_stale = !met && !factorise;
             }
             r_prev = rnorm;
             let t_solve = tsv.elapsed().as_secs_f64();
@@ -521,6 +554,7 @@ impl Ctx<'_, '_> {
                 energy_norm: energy,
                 line_search: 1.0,
                 factor: kind,
+                factorised: factorise,
                 symbolic_refactored: refactored,
                 t_assembly: t_asm,
                 t_symbolic: t_sym,
@@ -661,6 +695,9 @@ pub fn solve_with(
         history: SolveHistory::default(),
         progress,
         factor_at_base: false,
+        factor_age: 0,
+        factor_kind: FactorKind::Llt,
+        factor_stale: false,
         last_refs: (0.0, 0.0, Vec::new()),
         floor: None,
         length_scale: bbox_diagonal(model),

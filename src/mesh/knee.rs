@@ -125,7 +125,7 @@ impl KneeMeshParams {
                 reason: "must be in 2..=16",
             });
         }
-        if !(16..=256).contains(&self.hole_segments) || self.hole_segments % 4 != 0 {
+        if !(16..=256).contains(&self.hole_segments) || !self.hole_segments.is_multiple_of(4) {
             return Err(MeshError::InvalidParameter {
                 name: "hole_segments",
                 reason: "must be a multiple of 4 in 16..=256",

@@ -1303,6 +1303,10 @@ pub struct HipFeSettings {
     pub threshold: f64,
 }
 
+/// Newton iterations a factorised tangent serves the hip solve as GMRES
+/// preconditioner (`SolverSettings::factor_reuse`).
+pub const HIP_FACTOR_REUSE: usize = 4;
+
 /// The FE recipe of a hip case.
 pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
     let material = |key: &str| case_material(case, key);
@@ -1314,6 +1318,9 @@ pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
     // node-to-segment contact on the curved, deforming acetabulum has a
     // non-symmetric exact tangent: Newton–Krylov keeps Newton quadratic
     settings.krylov_iterations = 10;
+    // at full density one factorisation costs as much as about 40 GMRES
+    // iterations: keep it as preconditioner for up to 4 Newton iterations
+    settings.factor_reuse = HIP_FACTOR_REUSE;
     Ok(HipFeRecipe {
         hip_fe: HipFeSettings {
             gap_tolerance: case.solver.number("gap_tolerance").unwrap_or(1e-6) * MM,
@@ -1423,11 +1430,23 @@ pub fn hip_fe_model(
 
 /// Band past the edges of the acetabular cartilage (its rim and the edge of
 /// the fossa) over which a femoral node's contact fades out, in the master
-/// quads' natural coordinates: 0.5 is a quarter of an element. Femoral
-/// nodes slide over those edges under load; released at the edge, they
-/// drop their force at once and Newton stalls (measured on the hollow
-/// conchoid, see `NodeToSegment` and `search::project_past_boundary`).
-pub const HIP_EDGE_TAPER: f64 = 0.5;
+/// quads' natural coordinates (0.5 is a quarter of an element), by how the
+/// bone is held. Measured, not derived:
+/// * hollow shells: 0.5. Released at the edge, femoral nodes drop their
+///   force at once and Newton stalls (coarse hollow conchoid, stair ascent,
+///   at λ = 0.699; see `NodeToSegment` and `search::project_past_boundary`);
+/// * backed shells: 0. With 0.5 the full-density SSM walking case stalls
+///   in its first load step (|R| ≈ 2–3e-2 N for 20+ iterations, line
+///   search at its 0.1 floor, one femoral node deep in the band with a
+///   weight of 0.001–0.01 whose force jumps between evaluations); without
+///   the band it converges in 34 iterations. The coarse backed study
+///   solves all its cases either way.
+pub fn hip_edge_taper(support: BoneSupport) -> f64 {
+    match support {
+        BoneSupport::Hollow => 0.5,
+        BoneSupport::Backed => 0.0,
+    }
+}
 
 /// The FE solve of a hip case with frictionless cartilage contact.
 pub fn compute_hip_fe(
@@ -1444,7 +1463,7 @@ pub fn compute_hip_fe(
             max_updates: 50,
         }),
         smooth_normals: true,
-        edge_taper: HIP_EDGE_TAPER,
+        edge_taper: hip_edge_taper(r.bone_support),
         ..ContactParameters::default()
     };
     let mut pair =
@@ -1472,13 +1491,22 @@ pub fn compute_hip_fe(
     let extras: [&dyn crate::fe::Contribution; 2] = [&pair, &spring];
     let report = |it: &crate::fe::IterationReport| {
         progress(&format!(
-            "load {:.4}, Newton iteration {}, |R| = {:.2e}, |du| = {:.2e}, E = {:.2e}, eta {:.2}",
+            "load {:.4}, Newton iteration {}, |R| = {:.2e}, |du| = {:.2e}, E = {:.2e}, eta {:.2} \
+             (assembly {:.2} s, {} {:.2} s, solve {:.2} s)",
             it.load_factor,
             it.iteration,
             it.residual_norm,
             it.displacement_norm,
             it.energy_norm,
-            it.line_search
+            it.line_search,
+            it.t_assembly,
+            if it.factorised {
+                format!("{:?} factorisation", it.factor)
+            } else {
+                "factorisation reused".to_string()
+            },
+            it.t_numeric,
+            it.t_solve
         ))
     };
     let sol = crate::fe::solve_with(&model, &r.settings, &extras, Some(&report))
