@@ -165,6 +165,17 @@ fn displacement_controlled(params: &ContactParameters, indentation: f64) -> f64 
     -sphere.results(&m, &sol.displacements).unwrap().total_force[2]
 }
 
+/// Augmented Lagrangian to a 1 µm gap tolerance (penalty-independent).
+fn augmented_lagrangian() -> ContactParameters {
+    ContactParameters {
+        augmentation: Some(Augmentation {
+            gap_tolerance: 1e-3,
+            max_updates: 30,
+        }),
+        ..Default::default()
+    }
+}
+
 fn report(name: &str, r: &Run) {
     println!(
         "{name}: indentation {:.4} mm, area {:.2} mm², peak {:.2} MPa, contact force {:.4} N \
@@ -228,13 +239,7 @@ fn peers_benchmark_force_control_from_gap() {
 /// fewer factorisations.
 #[test]
 fn lagged_factorisation_reaches_the_exact_newton_state() {
-    let al = ContactParameters {
-        augmentation: Some(Augmentation {
-            gap_tolerance: 1e-3,
-            max_updates: 30,
-        }),
-        ..Default::default()
-    };
+    let al = augmented_lagrangian();
     let exact = SolverSettings {
         krylov_iterations: 10,
         ..Default::default()
@@ -251,24 +256,13 @@ fn lagged_factorisation_reaches_the_exact_newton_state() {
         "numeric factorisations: {} (every iteration) vs {} (lagged)",
         a.factorisations, b.factorisations
     );
-    assert!(
-        (a.indentation - b.indentation).abs() <= 1e-6 * a.indentation,
-        "indentation {} vs {}",
-        a.indentation,
-        b.indentation
-    );
-    assert!(
-        (a.force - b.force).abs() <= 1e-6 * a.force,
-        "force {} vs {}",
-        a.force,
-        b.force
-    );
-    assert!(
-        (a.peak - b.peak).abs() <= 1e-5 * a.peak,
-        "peak {} vs {}",
-        a.peak,
-        b.peak
-    );
+    for (what, x, y, tol) in [
+        ("indentation", a.indentation, b.indentation, 1e-6),
+        ("contact force", a.force, b.force, 1e-6),
+        ("peak pressure", a.peak, b.peak, 1e-5),
+    ] {
+        assert!((x - y).abs() <= tol * x.abs(), "{what}: {x} vs {y}");
+    }
     assert!(
         b.factorisations < a.factorisations,
         "lagged {} ≥ exact {} factorisations",
@@ -279,13 +273,7 @@ fn lagged_factorisation_reaches_the_exact_newton_state() {
 
 #[test]
 fn peers_benchmark_augmented_lagrangian() {
-    let al = ContactParameters {
-        augmentation: Some(Augmentation {
-            gap_tolerance: 1e-3,
-            max_updates: 30,
-        }),
-        ..Default::default()
-    };
+    let al = augmented_lagrangian();
     let r = force_controlled(&al);
     report("augmented Lagrangian", &r);
     assert!(r.spring <= 1e-6 * LOAD, "spring residual {}", r.spring);
