@@ -169,8 +169,8 @@ pub fn edge_weight(xi: [f64; 2], boundary: &[bool; 4], taper: f64) -> f64 {
 /// surface, so its force goes to zero smoothly. The band starts at the
 /// edge itself (not at the 1e-3 inside tolerance of [`project_on_quad`]):
 /// a node clamped onto the edge up to that tolerance and then moved onto
-/// the extension would jump by 1e-3 in ξ, enough to stall Newton at full
-/// density. `None` if the point lies on the quad, if the closest point of
+/// the extension would jump by 1e-3 in ξ, a discontinuity of the
+/// residual. `None` if the point lies on the quad, if the closest point of
 /// the extension lies past a non-boundary edge (a neighbour's case) or
 /// outside the band.
 pub fn project_past_boundary(

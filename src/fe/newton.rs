@@ -272,6 +272,13 @@ impl Ctx<'_, '_> {
         g[k_used].abs() <= target
     }
 
+    /// Records a fresh factorisation of kind `kind` (`factor_reuse`).
+    fn held_factor_is_new(&mut self, kind: FactorKind) {
+        self.factor_kind = kind;
+        self.factor_age = 0;
+        self.factor_stale = false;
+    }
+
     /// Symbolic analysis of the current pattern with the configured ordering.
     fn analyze_pattern(&mut self) -> Result<(), StepFail> {
         let pat = self
@@ -378,11 +385,7 @@ impl Ctx<'_, '_> {
                     StepFail::Fatal(FeError::LinearSolver("pattern missing".into()))
                 })?;
             match self.solver.factorize(&pat.csc) {
-                Ok(k) => {
-                    self.factor_kind = k;
-                    self.factor_age = 0;
-                    self.factor_stale = false;
-                }
+                Ok(k) => self.held_factor_is_new(k),
                 Err(e) => {
                     if self.history.steps.is_empty() {
                         return Err(StepFail::Fatal(e));
@@ -495,9 +498,7 @@ impl Ctx<'_, '_> {
                 if kind == FactorKind::Ldlt {
                     self.history.ldlt_fallbacks += 1;
                 }
-                self.factor_kind = kind;
-                self.factor_age = 0;
-                self.factor_stale = false;
+                self.held_factor_is_new(kind);
             }
             self.factor_age += 1;
             let kind = self.factor_kind;

@@ -1438,7 +1438,8 @@ pub fn hip_fe_model(
 /// * backed shells: 0. With 0.5 the full-density SSM walking case stalls
 ///   in its first load step (|R| ≈ 2–3e-2 N for 20+ iterations, line
 ///   search at its 0.1 floor, one femoral node deep in the band with a
-///   weight of 0.001–0.01 whose force jumps between evaluations); without
+///   weight of 0.001–0.01 whose force varied from 0.04 to 0.25 N
+///   between trial states); without
 ///   the band it converges in 34 iterations. The coarse backed study
 ///   solves all its cases either way.
 pub fn hip_edge_taper(support: BoneSupport) -> f64 {
