@@ -5,7 +5,7 @@
 //! study file (default the coarse study), `HIPFE_TOL` / `HIPFE_STEP`
 //! override the Newton tolerances and first step, `HIPFE_ORDERING=amd`
 //! the fill-reducing ordering, `HIPFE_REUSE` / `HIPFE_KRYLOV` the lagged
-//! factorisation and the GMRES iterations.
+//! factorisation and the GMRES iterations, `HIPFE_STALL` the stall window.
 //! Run with `cargo test --release --test hip_fe_contact -- --ignored --nocapture`.
 
 use arthro::runner::stages;
@@ -47,6 +47,9 @@ fn hip_fe_contact_case() {
     }
     if let Ok(v) = std::env::var("HIPFE_KRYLOV") {
         recipe.settings.krylov_iterations = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("HIPFE_STALL") {
+        recipe.settings.stall_window = v.parse().unwrap();
     }
     if let Ok(v) = std::env::var("HIPFE_STEP") {
         recipe.settings.initial_step = v.parse().unwrap();

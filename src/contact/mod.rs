@@ -770,8 +770,21 @@ impl NodeToSegment {
                 let a = pass.areas[k];
                 let (gap, p, f, face) = match e.hit {
                     Some(h) => {
-                        let p = h.weight * (mult[pi][k] - self.penalty * h.gap).max(0.0);
-                        let f = pass.weight * p * a * h.normal;
+                        let t = (mult[pi][k] - self.penalty * h.gap).max(0.0);
+                        let p = h.weight * t;
+                        let mut f = pass.weight * p * a * h.normal;
+                        if h.weight < 1.0 && t > 0.0 {
+                            // the band's conservative part on the slave node
+                            let q = pass.master.quads[h.quad];
+                            let mut rb = [0.0; 15];
+                            self.add_band_force(
+                                &[x[s], x[q[0]], x[q[1]], x[q[2]], x[q[3]]],
+                                &pass.master.boundary_edge[h.quad],
+                                pass.weight * a * t * t / (2.0 * self.penalty),
+                                &mut rb,
+                            );
+                            f -= Vec3::new(rb[0], rb[1], rb[2]);
+                        }
                         face_f[h.quad] -= f;
                         hit_face[h.quad] |= p > 0.0;
                         (h.gap, p, f, Some(h.quad))
@@ -875,7 +888,37 @@ impl NodeToSegment {
                 r[3 + 3 * c + i] = pr.shape[c] * f[i];
             }
         }
+        if weight < 1.0 && t > 0.0 {
+            self.add_band_force(xl, boundary, area * t * t / (2.0 * self.penalty), &mut r);
+        }
         r
+    }
+
+    /// Adds `energy`·∇w to the residual `r` of a pairing in the edge band
+    /// (weight w < 1, `energy` = A t²/2ε, the pairing's penalty energy at
+    /// full weight). Why: the band's force w t A n alone is not the
+    /// gradient of any energy: deep in the band a node penetrating the
+    /// extension (the full-density hip: 0.1 mm at s ≈ 0.98) has a normal
+    /// force that changes 40× faster with sliding than with its gap, the
+    /// line search's δu·R turned positive (no descent) and Newton stalled.
+    /// With the term the band is the energy w(x) A t²/2ε: the force is
+    /// conservative and pushes such a node out of the band.
+    fn add_band_force(&self, xl: &[Vec3; 5], boundary: &[bool; 4], energy: f64, r: &mut [f64; 15]) {
+        let h = 1e-5 * self.search_radius.max(1e-12);
+        let mut x = *xl;
+        let weight = |x: &[Vec3; 5]| {
+            search::project_tapered(&[x[1], x[2], x[3], x[4]], &x[0], boundary, self.edge_taper).1
+        };
+        for (k, rk) in r.iter_mut().enumerate() {
+            let (nd, cc) = (k / 3, k % 3);
+            let x0 = x[nd][cc];
+            x[nd][cc] = x0 + h;
+            let wp = weight(&x);
+            x[nd][cc] = x0 - h;
+            let wm = weight(&x);
+            x[nd][cc] = x0;
+            *rk += energy * (wp - wm) / (2.0 * h);
+        }
     }
 
     /// Full linearisation of [`NodeToSegment::node_force`] — the variations
@@ -972,6 +1015,21 @@ impl Contribution for NodeToSegment {
                         residual[3 * s + i] -= f[i];
                         for c in 0..4 {
                             residual[3 * q[c] + i] += sh[c] * f[i];
+                        }
+                    }
+                    if h.weight < 1.0 {
+                        let mut rb = [0.0; 15];
+                        self.add_band_force(
+                            &[x[s], x[q[0]], x[q[1]], x[q[2]], x[q[3]]],
+                            &pass.master.boundary_edge[h.quad],
+                            a * trial * trial / (2.0 * self.penalty),
+                            &mut rb,
+                        );
+                        for i in 0..3 {
+                            residual[3 * s + i] += rb[i];
+                            for c in 0..4 {
+                                residual[3 * q[c] + i] += rb[3 + 3 * c + i];
+                            }
                         }
                     }
                 }
@@ -1210,6 +1268,69 @@ mod tests {
         let mut r = vec![0.0; 3 * n];
         c.assemble(&view, false, &mut r, &mut Vec::new()).unwrap();
         (18..n).map(|i| r[3 * i + 2]).sum()
+    }
+
+    /// Total (x, z) residual on the slave (upper) block of [`two_blocks`]
+    /// moved by (`dx`, 0, `dz`).
+    fn slave_force_xz(c: &NodeToSegment, m: &Model, dx: f64, dz: f64) -> [f64; 2] {
+        let n = m.nodes.len();
+        let u: Vec<[f64; 3]> = (0..n)
+            .map(|i| if i < 18 { [0.0; 3] } else { [dx, 0.0, dz] })
+            .collect();
+        let bt: Vec<Vector3<f64>> = Vec::new();
+        let br: Vec<Matrix3<f64>> = Vec::new();
+        let view = StateView {
+            reference: &m.nodes,
+            displacements: &u,
+            load_factor: 1.0,
+            rigid_translations: &bt,
+            rigid_rotations: &br,
+        };
+        let mut r = vec![0.0; 3 * n];
+        c.assemble(&view, false, &mut r, &mut Vec::new()).unwrap();
+        [0, 2].map(|d| (18..n).map(|i| r[3 * i + d]).sum())
+    }
+
+    #[test]
+    fn the_edge_band_force_is_conservative() {
+        // reference: a force field is the gradient of an energy iff its work
+        // round every closed path is zero. The loop runs the slave's right
+        // nodes through the band (dx 0.85 → 1.0, the band is dx 0.8 → 1.05)
+        // at two penetrations; the band's normal force w t A n alone does
+        // work of the order of the loop's |F|·|dl| here.
+        let (m, s, ma) = two_blocks();
+        let p = ContactParameters {
+            edge_taper: 0.5,
+            ..ContactParameters::default()
+        };
+        let c = NodeToSegment::new(&m, &s, &ma, &p).unwrap();
+        let corners = [(0.85, 0.0), (1.0, 0.0), (1.0, -0.01), (0.85, -0.01)];
+        let (mut work, mut scale) = (0.0, 0.0);
+        let steps = 400;
+        for k in 0..4 {
+            let (a, b) = (corners[k], corners[(k + 1) % 4]);
+            let (ddx, ddz) = ((b.0 - a.0) / steps as f64, (b.1 - a.1) / steps as f64);
+            for i in 0..steps {
+                let t = (i as f64 + 0.5) / steps as f64;
+                let f = slave_force_xz(&c, &m, a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+                work += f[0] * ddx + f[1] * ddz;
+                scale += (f[0] * ddx).abs() + (f[1] * ddz).abs();
+            }
+        }
+        assert!(scale > 0.0);
+        assert!(work.abs() < 1e-4 * scale, "loop work {work:e} of {scale:e}");
+        // the energy falls with w, so the band pushes a penetrating node
+        // outward: a force along +x, a negative x residual
+        let fx_band = slave_force_xz(&c, &m, 0.925, 0.0)[0];
+        let fx_inside = slave_force_xz(&c, &m, 0.5, 0.0)[0];
+        assert!(
+            fx_inside.abs() < 1e-12,
+            "flat master inside: no sliding force"
+        );
+        assert!(
+            fx_band < 0.0,
+            "band: residual x {fx_band} must push the slave out (+x)"
+        );
     }
 
     #[test]

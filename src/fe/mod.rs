@@ -166,6 +166,22 @@ pub struct SolverSettings {
     /// and one pair of triangular solves).
     #[serde(default)]
     pub factor_reuse: usize,
+    /// Stall cut-back (0 = off): abandon the increment (and cut it back)
+    /// when, over this many iterations, the residual fell less than
+    /// tenfold while at least two of them were damped below η = 0.5
+    /// (crawling at the line search's floor, or cycling). Such a step is
+    /// outside Newton's basin; finishing it by damped iterations costs far
+    /// more than a smaller increment (full-density hip conchoid: 25
+    /// iterations at |R| ≈ 5 N, then 4 iterations after one cut).
+    #[serde(default)]
+    pub stall_window: usize,
+    /// When δu·R(0) ≥ 0 (the Newton direction does not descend the energy,
+    /// as happens with a non-symmetric exact Jacobian), backtrack on |R|
+    /// instead of searching δu·R(η) = 0, whose secant then only runs to the
+    /// 0.1 floor. Off by default: models whose tangent is symmetric never
+    /// need it.
+    #[serde(default)]
+    pub residual_merit: bool,
 }
 
 impl Default for SolverSettings {
@@ -189,6 +205,8 @@ impl Default for SolverSettings {
             assembly_chunk: 2048,
             krylov_iterations: 0,
             factor_reuse: 0,
+            stall_window: 0,
+            residual_merit: false,
         }
     }
 }

@@ -130,14 +130,15 @@ impl Ctx<'_, '_> {
         du: &[f64],
         eta: f64,
         lambda: f64,
-    ) -> Option<(State, f64)> {
+    ) -> Option<(State, f64, f64)> {
         let model = self.asm.model;
         let trial = base.updated(model, &self.asm.map, du, eta);
         match self.asm.assemble(&trial, lambda, false, self.extras) {
             Ok((a, _)) => {
                 let s = dot(du, &a.r_eq);
-                if s.is_finite() {
-                    Some((trial, s))
+                let r = norm(&a.r_eq);
+                if s.is_finite() && r.is_finite() {
+                    Some((trial, s, r))
                 } else {
                     None
                 }
@@ -453,6 +454,8 @@ impl Ctx<'_, '_> {
         }
         let (mut r0, mut e0) = (0.0, 0.0);
         let mut r_prev = 0.0f64;
+        // (|R|, line-search η) of every iteration of this step
+        let mut path: Vec<(f64, f64)> = Vec::new();
         for it in 0..st.max_iterations {
             // lagged factorisation: reuse the held factor as preconditioner
             // while it is young and GMRES met its tolerance with it
@@ -480,6 +483,18 @@ impl Ctx<'_, '_> {
             }
             if rnorm > 1e8 * r0.max(a.f_int_norm).max(f64::MIN_POSITIVE) {
                 return Err(StepFail::Retry(format!("residual diverged ({rnorm:e})")));
+            }
+            // a small increment is left to finish however slowly: cutting
+            // it further would only end the solve at `min_step`
+            let window = if lambda - lambda_b >= st.initial_step / 16.0 {
+                st.stall_window
+            } else {
+                0
+            };
+            if let Some(since) = stalled(&path, rnorm, r0, window) {
+                return Err(StepFail::Retry(format!(
+                    "stalled: |R| {since:e} -> {rnorm:e} over {window} iterations"
+                )));
             }
             let tn = Instant::now();
             if factorise {
@@ -574,8 +589,25 @@ impl Ctx<'_, '_> {
             // line search / admissibility
             let mut accepted: Option<(State, f64)> = None;
             let mut eta = 1.0;
+            // δu·R(0) ≥ 0: not a descent direction of the energy (a
+            // non-symmetric exact Jacobian, e.g. contact on smoothed
+            // normals): backtrack on |R| instead, which the Newton
+            // direction of the exact Jacobian always decreases
+            let merit_residual = st.line_search && st.residual_merit && s0 >= 0.0;
+            let mut best_r: Option<(f64, f64)> = None;
             for _ in 0..8 {
                 if let Some(v) = self.line_value(&trial, &du, eta, lambda) {
+                    if merit_residual {
+                        if best_r.is_none_or(|(r, _)| v.2 < r) {
+                            best_r = Some((v.2, eta));
+                        }
+                        if v.2 <= (1.0 - 1e-4 * eta) * rnorm {
+                            accepted = Some((v.0, eta));
+                            break;
+                        }
+                        eta *= 0.5;
+                        continue;
+                    }
                     accepted = Some((v.0, eta));
                     if st.line_search && v.1.abs() > st.line_search_tol * s0.abs() {
                         // secant search for δu·R(η) = 0 on [0, η]
@@ -594,7 +626,7 @@ impl Ctx<'_, '_> {
                             }
                             e_new = e_new.clamp(0.1, 1.0);
                             match self.line_value(&trial, &du, e_new, lambda) {
-                                Some((_, s_new)) => {
+                                Some((_, s_new, _)) => {
                                     if s_new.abs() < best.0 {
                                         best = (s_new.abs(), e_new);
                                     }
@@ -618,6 +650,12 @@ impl Ctx<'_, '_> {
                 }
                 eta *= 0.5;
             }
+            if accepted.is_none()
+                && let Some((_, e)) = best_r
+            {
+                eta = e;
+                accepted = Some((trial.updated(model, &self.asm.map, &du, eta), eta));
+            }
             let Some((next, eta)) = accepted else {
                 return Err(StepFail::Retry(format!(
                     "iteration {it}: every trial update inverts an element"
@@ -625,6 +663,7 @@ impl Ctx<'_, '_> {
             };
             report.line_search = eta;
             report.displacement_norm = eta * dnorm;
+            path.push((rnorm, eta));
             self.emit(report);
             for (s, d) in step_u.iter_mut().zip(&du) {
                 *s += eta * d;
@@ -636,6 +675,26 @@ impl Ctx<'_, '_> {
             st.max_iterations
         )))
     }
+}
+
+/// The residual norm `window` iterations ago when the residual `rnorm` now
+/// is still above a tenth of it and above 1e-3 of the increment's first
+/// residual `r0`, and at least two of the last `window` iterations of
+/// `path` ((|R|, η) per iteration) were damped below η = 0.5: the
+/// signature of an increment outside Newton's basin, either crawling at
+/// the line search's floor or cycling (full-density hip, Model 1: |R|
+/// 0.13 → 0.32 → 0.13 N with η 0.1, 1, 0.1, … against r0 = 31 N). A
+/// Newton iteration in its basin gains a factor of ten in far fewer than
+/// five iterations; below 1e-3 r0 a slow finish is left alone (coarse
+/// hollow SSM walking: |R| 1.5e-3 → 3.6e-4 N, which cut-backs would have
+/// driven to `min_step`). `None` otherwise or when `window` is 0.
+fn stalled(path: &[(f64, f64)], rnorm: f64, r0: f64, window: usize) -> Option<f64> {
+    if window == 0 || path.len() < window || rnorm <= 1e-3 * r0 {
+        return None;
+    }
+    let last = &path[path.len() - window..];
+    let damped = last.iter().filter(|&&(_, eta)| eta < 0.5).count();
+    (damped >= 2 && rnorm > 0.1 * last[0].0).then_some(last[0].0)
 }
 
 impl Ctx<'_, '_> {
@@ -880,4 +939,46 @@ fn finish(model: &Model, mut ctx: Ctx<'_, '_>, state: State) -> Result<Solution,
         max_volume_error,
         history: ctx.history,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::stalled;
+
+    #[test]
+    fn a_damped_slow_step_is_stalled_and_a_converging_one_is_not() {
+        // conchoid walking at full density, first increment: η ≤ 0.29 and
+        // |R| 13.0 → 6.07 N over five iterations
+        let slow = [
+            (13.0, 0.29),
+            (9.62, 0.15),
+            (8.19, 0.15),
+            (7.03, 0.14),
+            (6.07, 0.13),
+        ];
+        assert_eq!(stalled(&slow, 5.27, 114.0, 5), Some(13.0));
+        assert_eq!(stalled(&slow, 5.27, 114.0, 0), None, "0 switches it off");
+        assert_eq!(
+            stalled(&slow[..4], 6.07, 114.0, 5),
+            None,
+            "too few iterations"
+        );
+        // Model 1 at λ = 0.5: a two-cycle with every other step undamped
+        let cycle = [
+            (0.129, 0.1),
+            (0.316, 1.0),
+            (0.129, 0.1),
+            (0.322, 1.0),
+            (0.130, 0.1),
+        ];
+        assert_eq!(stalled(&cycle, 0.323, 31.0, 5), Some(0.129));
+        // slow but undamped Newton steps are left alone
+        let full = slow.map(|(r, _)| (r, 1.0));
+        assert_eq!(stalled(&full, 5.27, 114.0, 5), None);
+        // damped but converging: a tenfold fall is progress
+        assert_eq!(stalled(&slow, 1.2, 114.0, 5), None);
+        // near convergence a slow finish is left alone
+        let tail = slow.map(|(r, e)| (r * 1e-4, e));
+        assert_eq!(stalled(&tail, 5.27e-4, 114.0, 5), None);
+    }
 }

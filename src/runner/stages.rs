@@ -1307,6 +1307,10 @@ pub struct HipFeSettings {
 /// preconditioner (`SolverSettings::factor_reuse`).
 pub const HIP_FACTOR_REUSE: usize = 4;
 
+/// Iterations over which a hip increment that is not converging is
+/// detected and cut back (`SolverSettings::stall_window`).
+pub const HIP_STALL_WINDOW: usize = 5;
+
 /// The FE recipe of a hip case.
 pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
     let material = |key: &str| case_material(case, key);
@@ -1321,6 +1325,12 @@ pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
     // at full density one factorisation costs as much as about 40 GMRES
     // iterations: keep it as preconditioner for up to 4 Newton iterations
     settings.factor_reuse = HIP_FACTOR_REUSE;
+    // a first increment that overshoots into the rim otherwise crawls at the
+    // line search's floor for the whole iteration budget before it is cut
+    settings.stall_window = HIP_STALL_WINDOW;
+    // smoothed-normal contact: the exact Jacobian GMRES solves with is not
+    // symmetric, and its Newton direction can climb the energy
+    settings.residual_merit = true;
     Ok(HipFeRecipe {
         hip_fe: HipFeSettings {
             gap_tolerance: case.solver.number("gap_tolerance").unwrap_or(1e-6) * MM,
@@ -1430,24 +1440,18 @@ pub fn hip_fe_model(
 
 /// Band past the edges of the acetabular cartilage (its rim and the edge of
 /// the fossa) over which a femoral node's contact fades out, in the master
-/// quads' natural coordinates (0.5 is a quarter of an element), by how the
-/// bone is held. Measured, not derived:
-/// * hollow shells: 0.5. Released at the edge, femoral nodes drop their
-///   force at once and Newton stalls (coarse hollow conchoid, stair ascent,
-///   at λ = 0.699; see `NodeToSegment` and `search::project_past_boundary`);
-/// * backed shells: 0. With 0.5 the full-density SSM walking case stalls
-///   in its first load step (|R| ≈ 2–3e-2 N for 20+ iterations, line
-///   search at its 0.1 floor, one femoral node deep in the band with a
-///   weight of 0.001–0.01 whose force varied from 0.04 to 0.25 N
-///   between trial states); without
-///   the band it converges in 34 iterations. The coarse backed study
-///   solves all its cases either way.
-pub fn hip_edge_taper(support: BoneSupport) -> f64 {
-    match support {
-        BoneSupport::Hollow => 0.5,
-        BoneSupport::Backed => 0.0,
-    }
-}
+/// quads' natural coordinates (0.5 is a quarter of an element), for every
+/// variant and bone support. Measured on the full-density walking cases:
+/// without a band a femoral node sliding back over the rim while it
+/// penetrates the rim's extension picks up its whole force at once (the
+/// conchoid: 0 → 5.2 N at a 13 µm penetration), the residual jumps along
+/// every Newton direction and the line search crawls at η ≈ 0.13 (four
+/// load cut-backs). With the band and its conservative force
+/// (`NodeToSegment`'s band energy) full-density conchoid walking converged
+/// (44 iterations). Full-density SSM walking, which converges without a
+/// band, then stalled at λ = 0.5: not settled (docs/hip-fe-contact.md,
+/// item 7).
+pub const HIP_EDGE_TAPER: f64 = 0.5;
 
 /// The FE solve of a hip case with frictionless cartilage contact.
 pub fn compute_hip_fe(
@@ -1464,7 +1468,7 @@ pub fn compute_hip_fe(
             max_updates: 50,
         }),
         smooth_normals: true,
-        edge_taper: hip_edge_taper(r.bone_support),
+        edge_taper: HIP_EDGE_TAPER,
         ..ContactParameters::default()
     };
     let mut pair =
