@@ -203,6 +203,8 @@ pub struct ContactParameters {
     /// of the band past the master's boundary edges over which a slave
     /// node's contact fades out instead of ending at the edge (see
     /// [`search::project_past_boundary`]); 0 releases the node at the edge.
+    /// The fading pairing is the energy w A t²/2ε, so its force includes
+    /// a sliding part and stays conservative.
     #[serde(default)]
     pub edge_taper: f64,
 }
@@ -1252,22 +1254,7 @@ mod tests {
     /// the upper block moved by `dx` along x and pressed 0.02 into the
     /// lower one (its reference overlap).
     fn slave_force_z(c: &NodeToSegment, m: &Model, dx: f64) -> f64 {
-        let n = m.nodes.len();
-        let u: Vec<[f64; 3]> = (0..n)
-            .map(|i| if i < 18 { [0.0; 3] } else { [dx, 0.0, 0.0] })
-            .collect();
-        let bt: Vec<Vector3<f64>> = Vec::new();
-        let br: Vec<Matrix3<f64>> = Vec::new();
-        let view = StateView {
-            reference: &m.nodes,
-            displacements: &u,
-            load_factor: 1.0,
-            rigid_translations: &bt,
-            rigid_rotations: &br,
-        };
-        let mut r = vec![0.0; 3 * n];
-        c.assemble(&view, false, &mut r, &mut Vec::new()).unwrap();
-        (18..n).map(|i| r[3 * i + 2]).sum()
+        slave_force_xz(c, m, dx, 0.0)[1]
     }
 
     /// Total (x, z) residual on the slave (upper) block of [`two_blocks`]
