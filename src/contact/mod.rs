@@ -777,14 +777,7 @@ impl NodeToSegment {
                         let mut f = pass.weight * p * a * h.normal;
                         if h.weight < 1.0 && t > 0.0 {
                             // the band's conservative part on the slave node
-                            let q = pass.master.quads[h.quad];
-                            let mut rb = [0.0; 15];
-                            self.add_band_force(
-                                &[x[s], x[q[0]], x[q[1]], x[q[2]], x[q[3]]],
-                                &pass.master.boundary_edge[h.quad],
-                                pass.weight * a * t * t / (2.0 * self.penalty),
-                                &mut rb,
-                            );
+                            let rb = self.band_residual(&x, s, pass, h.quad, pass.weight * a, t);
                             f -= Vec3::new(rb[0], rb[1], rb[2]);
                         }
                         face_f[h.quad] -= f;
@@ -891,7 +884,7 @@ impl NodeToSegment {
             }
         }
         if weight < 1.0 && t > 0.0 {
-            self.add_band_force(xl, boundary, area * t * t / (2.0 * self.penalty), &mut r);
+            self.add_band_force(xl, boundary, self.band_energy(area, t), &mut r);
         }
         r
     }
@@ -905,6 +898,34 @@ impl NodeToSegment {
     /// line search's δu·R turned positive (no descent) and Newton stalled.
     /// With the term the band is the energy w(x) A t²/2ε: the force is
     /// conservative and pushes such a node out of the band.
+    /// The band energy A t²/2ε of a pairing at full weight (area `area`,
+    /// contact traction `t`), the factor of ∇w in [`Self::add_band_force`].
+    fn band_energy(&self, area: f64, t: f64) -> f64 {
+        area * t * t / (2.0 * self.penalty)
+    }
+
+    /// The band's conservative residual part (slave node `s`, then the four
+    /// corners of master quad `quad` of `pass`) at positions `x`.
+    fn band_residual(
+        &self,
+        x: &[Vec3],
+        s: usize,
+        pass: &Pass,
+        quad: usize,
+        area: f64,
+        t: f64,
+    ) -> [f64; 15] {
+        let q = pass.master.quads[quad];
+        let mut rb = [0.0; 15];
+        self.add_band_force(
+            &[x[s], x[q[0]], x[q[1]], x[q[2]], x[q[3]]],
+            &pass.master.boundary_edge[quad],
+            self.band_energy(area, t),
+            &mut rb,
+        );
+        rb
+    }
+
     fn add_band_force(&self, xl: &[Vec3; 5], boundary: &[bool; 4], energy: f64, r: &mut [f64; 15]) {
         let h = 1e-5 * self.search_radius.max(1e-12);
         let mut x = *xl;
@@ -1020,13 +1041,7 @@ impl Contribution for NodeToSegment {
                         }
                     }
                     if h.weight < 1.0 {
-                        let mut rb = [0.0; 15];
-                        self.add_band_force(
-                            &[x[s], x[q[0]], x[q[1]], x[q[2]], x[q[3]]],
-                            &pass.master.boundary_edge[h.quad],
-                            a * trial * trial / (2.0 * self.penalty),
-                            &mut rb,
-                        );
+                        let rb = self.band_residual(&x, s, pass, h.quad, a, trial);
                         for i in 0..3 {
                             residual[3 * s + i] += rb[i];
                             for c in 0..4 {
