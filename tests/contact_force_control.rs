@@ -272,6 +272,56 @@ fn lagged_factorisation_reaches_the_exact_newton_state() {
 }
 
 #[test]
+fn the_hip_newton_safeguards_reach_the_exact_newton_state() {
+    // reference: the same benchmark solved by plain Newton–Krylov. The
+    // hip's safeguards (stall cut-back, residual merit, descent fallback,
+    // bracketing line search) only choose the path to the solution, so
+    // the converged state must agree to the augmented Lagrangian's gap
+    // tolerance (1 µm: the multipliers are updated at the end of each
+    // load step, and the steps differ once an increment is cut back) and
+    // balance the load to the solver's tolerance
+    let al = augmented_lagrangian();
+    let exact = SolverSettings {
+        krylov_iterations: 10,
+        ..Default::default()
+    };
+    let guarded = SolverSettings {
+        factor_reuse: 4,
+        stall_window: 5,
+        residual_merit: true,
+        descent_fallback: true,
+        bracketing_line_search: true,
+        ..exact.clone()
+    };
+    let a = force_controlled_with(&al, &exact);
+    let b = force_controlled_with(&al, &guarded);
+    report("plain Newton-Krylov", &a);
+    report("with the hip's safeguards", &b);
+    let gap_tol = al.augmentation.unwrap().gap_tolerance;
+    assert!(
+        (a.indentation - b.indentation).abs() <= gap_tol,
+        "indentation: {} vs {} mm",
+        a.indentation,
+        b.indentation
+    );
+    assert!(
+        (a.force - b.force).abs() <= 1e-6 * a.force,
+        "force: {} vs {}",
+        a.force,
+        b.force
+    );
+    // the same bound carried to the peak, which grows about linearly with
+    // the indentation: gap tolerance / indentation (2.3e-3) relative
+    let rel = gap_tol / a.indentation;
+    assert!(
+        (a.peak - b.peak).abs() <= rel * a.peak,
+        "peak: {} vs {}",
+        a.peak,
+        b.peak
+    );
+}
+
+#[test]
 fn peers_benchmark_augmented_lagrangian() {
     let al = augmented_lagrangian();
     let r = force_controlled(&al);

@@ -51,6 +51,12 @@ fn hip_fe_contact_case() {
     if let Ok(v) = std::env::var("HIPFE_STALL") {
         recipe.settings.stall_window = v.parse().unwrap();
     }
+    if let Ok(v) = std::env::var("HIPFE_BRACKET") {
+        recipe.settings.bracketing_line_search = v == "1";
+    }
+    if let Ok(v) = std::env::var("HIPFE_DESCENT") {
+        recipe.settings.descent_fallback = v == "1";
+    }
     if let Ok(v) = std::env::var("HIPFE_STEP") {
         recipe.settings.initial_step = v.parse().unwrap();
     }
@@ -58,6 +64,7 @@ fn hip_fe_contact_case() {
     let progress = |line: &str| eprintln!("[{:7.1} s] {line}", start.elapsed().as_secs_f64());
     let product = stages::compute_hip_fe(&up, &recipe, &progress).expect("hip FE contact solve");
     eprintln!("{:#?}", product.metrics);
+
     let f = product.metrics["contact_force"] / product.metrics["applied_force"];
     assert!(
         (f - 1.0).abs() < 1e-3,

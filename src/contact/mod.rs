@@ -207,6 +207,17 @@ pub struct ContactParameters {
     /// a sliding part and stays conservative.
     #[serde(default)]
     pub edge_taper: f64,
+    /// Factorise each pairing's tangent block projected onto its positive
+    /// semidefinite part (negative eigenvalues set to zero) instead of the
+    /// block itself. Why: the edge band's energy w(s) A t²/2ε is not
+    /// convex in (gap, sliding) for any taper w (its Hessian's determinant
+    /// is A²ε²g²(w w''/2 − w'²) < 0 for a linear taper), so the exact
+    /// tangent of a penetrating band node is indefinite, the factorisation
+    /// falls back to LDLᵀ and the Newton direction need not descend. The
+    /// projected tangent keeps the direction a descent one; the solver's
+    /// Krylov correction with the exact Jacobian restores Newton's rate.
+    #[serde(default)]
+    pub convex_tangent: bool,
 }
 
 fn check_pos(name: &str, v: f64) -> Result<f64, ContactError> {
@@ -394,6 +405,7 @@ pub struct NodeToSegment {
     shift: Option<(Vec<bool>, [f64; 3])>,
     smooth_normals: bool,
     edge_taper: f64,
+    convex_tangent: bool,
     /// Per pass and slave node: initial overclosure (≤ 0) subtracted from
     /// the gap (see [`NodeToSegment::adjust_initial_overclosure`]).
     offsets: Option<Vec<Vec<f64>>>,
@@ -482,6 +494,7 @@ impl NodeToSegment {
             shift: None,
             smooth_normals: params.smooth_normals,
             edge_taper: params.edge_taper,
+            convex_tangent: params.convex_tangent,
             offsets: None,
         })
     }
@@ -930,7 +943,7 @@ impl NodeToSegment {
         let h = 1e-5 * self.search_radius.max(1e-12);
         let mut x = *xl;
         let weight = |x: &[Vec3; 5]| {
-            search::project_tapered(&[x[1], x[2], x[3], x[4]], &x[0], boundary, self.edge_taper).1
+            search::band_weight(&[x[1], x[2], x[3], x[4]], &x[0], boundary, self.edge_taper)
         };
         for (k, rk) in r.iter_mut().enumerate() {
             let (nd, cc) = (k / 3, k % 3);
@@ -940,7 +953,9 @@ impl NodeToSegment {
             x[nd][cc] = x0 - h;
             let wm = weight(&x);
             x[nd][cc] = x0;
-            *rk += energy * (wp - wm) / (2.0 * h);
+            if let (Some(wp), Some(wm)) = (wp, wm) {
+                *rk += energy * (wp - wm) / (2.0 * h);
+            }
         }
     }
 
@@ -974,6 +989,25 @@ impl NodeToSegment {
             }
         }
         jac
+    }
+}
+
+/// Replaces the symmetric `m`×`m` row-major `matrix` by its positive
+/// semidefinite part Σ max(μ_i, 0) v_i v_iᵀ (see
+/// [`ContactParameters::convex_tangent`]).
+fn project_psd(matrix: &mut [f64], m: usize) {
+    let k = nalgebra::DMatrix::from_row_slice(m, m, matrix);
+    let eig = k.symmetric_eigen();
+    if eig.eigenvalues.iter().all(|&v| v >= 0.0) {
+        return;
+    }
+    let mu = eig.eigenvalues.map(|v| v.max(0.0));
+    let p =
+        &eig.eigenvectors * nalgebra::DMatrix::from_diagonal(&mu) * eig.eigenvectors.transpose();
+    for r in 0..m {
+        for c in 0..m {
+            matrix[r * m + c] = 0.5 * (p[(r, c)] + p[(c, r)]);
+        }
     }
 }
 
@@ -1083,6 +1117,9 @@ impl Contribution for NodeToSegment {
                             for c in 0..m {
                                 matrix[r * m + c] = 0.5 * (jac[r][c] + jac[c][r]);
                             }
+                        }
+                        if self.convex_tangent {
+                            project_psd(&mut matrix, m);
                         }
                     } else {
                         let kk = if active { self.penalty * aw } else { 0.0 };
@@ -1291,6 +1328,48 @@ mod tests {
         let mut r = vec![0.0; 3 * n];
         c.assemble(&view, false, &mut r, &mut Vec::new()).unwrap();
         [0, 2].map(|d| (18..n).map(|i| r[3 * i + d]).sum())
+    }
+
+    #[test]
+    fn an_indefinite_tangent_block_is_projected_onto_its_psd_part() {
+        // reference: [[1, 2], [2, 1]] has eigenpairs 3, (1, 1)/√2 and
+        // −1, (1, −1)/√2; its PSD part is 3 v vᵀ = 1.5 [[1, 1], [1, 1]]
+        let mut k = [1.0, 2.0, 2.0, 1.0];
+        project_psd(&mut k, 2);
+        for v in k {
+            assert!((v - 1.5).abs() < 1e-12, "{k:?}");
+        }
+        // a positive semidefinite block is left exactly as it is
+        let mut p = [2.0, -1.0, -1.0, 2.0];
+        project_psd(&mut p, 2);
+        assert_eq!(p, [2.0, -1.0, -1.0, 2.0]);
+    }
+
+    #[test]
+    fn the_band_force_stays_bounded_at_the_far_end_of_the_band() {
+        // reference: the band energy w A t²/2ε with w = 1 − 3s² + 2s³ has
+        // ∇w → 0 at the band's far end (s = 1, dx = 1.05 here), so the
+        // sliding force must fall to zero there; a difference quotient of
+        // w taken across the end (a node within its step 1e-5 of the
+        // search radius of it) once saw w jump 0 → 1
+        let (m, s, ma) = two_blocks();
+        let p = ContactParameters {
+            edge_taper: 0.5,
+            ..ContactParameters::default()
+        };
+        let c = NodeToSegment::new(&m, &s, &ma, &p).unwrap();
+        let inside: f64 = (0..50)
+            .map(|i| slave_force_xz(&c, &m, 0.8 + 0.005 * i as f64, 0.0)[0].abs())
+            .fold(0.0, f64::max);
+        assert!(inside > 0.0);
+        for d in [1e-6, 2e-7, 1e-8] {
+            let f = slave_force_xz(&c, &m, 1.05 - d, 0.0)[0];
+            assert!(
+                f.abs() <= inside,
+                "x force {f} at {d} before the band's end (band max {inside})"
+            );
+        }
+        assert_eq!(slave_force_xz(&c, &m, 1.06, 0.0)[0], 0.0);
     }
 
     #[test]

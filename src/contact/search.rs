@@ -170,9 +170,12 @@ pub fn edge_weight(xi: [f64; 2], boundary: &[bool; 4], taper: f64) -> f64 {
 /// edge itself (not at the 1e-3 inside tolerance of [`project_on_quad`]):
 /// a node clamped onto the edge up to that tolerance and then moved onto
 /// the extension would jump by 1e-3 in ξ, a discontinuity of the
-/// residual. `None` if the point lies on the quad, if the closest point of
-/// the extension lies past a non-boundary edge (a neighbour's case) or
-/// outside the band.
+/// residual. A point past a boundary edge and past an edge with a
+/// neighbour is clamped onto the latter's extension: returning no pairing
+/// there (as before) left nodes unpaired at the corners of the master's
+/// boundary, and one sliding back came into contact at weight 0.2 at once
+/// (full-density hip, Model 1: 0 → 1.3 N). `None` if the point lies on the
+/// quad or outside the band.
 pub fn project_past_boundary(
     x: &[Vec3; 4],
     p: &Vec3,
@@ -186,10 +189,10 @@ pub fn project_past_boundary(
     let ex = edge_excess(xi, eta);
     let mut past = false;
     for e in 0..4 {
-        if ex[e] <= if boundary[e] { 0.0 } else { INSIDE_TOL } {
+        if !boundary[e] || ex[e] <= 0.0 {
             continue;
         }
-        if !boundary[e] || ex[e] >= taper {
+        if ex[e] >= taper {
             return None;
         }
         past = true;
@@ -197,8 +200,9 @@ pub fn project_past_boundary(
     if !past {
         return None;
     }
-    // within INSIDE_TOL of an edge with a neighbour: on that edge, as in
-    // `project_on_quad` (the loop above bounds the open sides)
+    // past an edge with a neighbour as well: on the extension of that edge
+    // (the neighbour's own extension meets it there, so a node crossing
+    // over keeps a continuous pairing; the closer of the two is taken)
     let onto = |v: f64, lo_open: bool, hi_open: bool| {
         if (v < -1.0 && !lo_open) || (v > 1.0 && !hi_open) {
             v.clamp(-1.0, 1.0)
@@ -210,6 +214,32 @@ pub fn project_past_boundary(
     let eta = onto(eta, boundary[0], boundary[2]);
     let w = edge_weight([xi, eta], boundary, taper);
     Some((finish(x, p, xi, eta, true), w))
+}
+
+/// The edge-band weight of `p` against quad `x` as a continuous function
+/// of the positions, for differentiating the band energy: as the weight of
+/// [`project_past_boundary`] inside the band, 1 over the quad, and 0 (not
+/// "no pairing") past the band's far end; sides with a neighbour clamp onto
+/// their edge. Why: [`project_tapered`] falls back to weight 1 wherever the
+/// extension does not apply, so a difference quotient taken across the
+/// band's far end saw a jump 0 → 1 over 2h, a force of 1/(2h) times the
+/// band energy (full-density hip: |R| 4e5 N against a 2e3 N load).
+/// `None` if the closest point cannot be found.
+pub fn band_weight(x: &[Vec3; 4], p: &Vec3, boundary: &[bool; 4], taper: f64) -> Option<f64> {
+    if taper <= 0.0 {
+        return Some(1.0);
+    }
+    let (xi, eta) = minimise(x, p)?;
+    let onto = |v: f64, lo_open: bool, hi_open: bool| {
+        if (v < -1.0 && !lo_open) || (v > 1.0 && !hi_open) {
+            v.clamp(-1.0, 1.0)
+        } else {
+            v
+        }
+    };
+    let xi = onto(xi, boundary[3], boundary[1]);
+    let eta = onto(eta, boundary[0], boundary[2]);
+    Some(edge_weight([xi, eta], boundary, taper))
 }
 
 /// Projection of `p` on quad `x` as tapered contact sees it, with the
@@ -522,6 +552,12 @@ mod tests {
         );
         assert!(at(2.6, 1.0).is_none(), "beyond the band");
         assert!(at(1.0, -0.2).is_none(), "past an edge with a neighbour");
+        // past the boundary and past a neighbour's edge: on the neighbour
+        // edge's extension, continuous with the band just inside it
+        let (pc, wc) = at(2.25, -0.1).unwrap();
+        let (pe, we) = at(2.25, 0.0).unwrap();
+        assert!((pc.xi[1] + 1.0).abs() < 1e-12 && (pc.point - pe.point).norm() < 1e-9);
+        assert!((wc - we).abs() < 1e-12 && (wc - 0.5).abs() < 1e-12);
         assert!(project_past_boundary(&x, &Vec3::new(2.25, 1.0, 0.0), &open, 0.0).is_none());
         // the weight is monotone and smooth at both ends of the band
         assert_eq!(edge_weight([1.0, 0.0], &open, 0.5), 1.0);

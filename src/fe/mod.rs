@@ -182,6 +182,20 @@ pub struct SolverSettings {
     /// need it.
     #[serde(default)]
     pub residual_merit: bool,
+    /// When the Krylov-corrected direction does not descend the energy
+    /// (δu·R(0) ≥ 0) but the factorised tangent's own direction −K⁻¹R
+    /// does, take the latter. With a positive definite K (e.g. contact
+    /// blocks projected by `ContactParameters::convex_tangent`) −K⁻¹R
+    /// always descends, so the line search keeps an energy to minimise
+    /// where the exact Jacobian is indefinite. Off by default.
+    #[serde(default)]
+    pub descent_fallback: bool,
+    /// Line search by a bracketing root search of δu·R(η) (Illinois)
+    /// instead of the secant through the last two trials, whenever the full
+    /// step overshoots the line's minimum. Off by default (the knee's
+    /// golden results were blessed with the secant).
+    #[serde(default)]
+    pub bracketing_line_search: bool,
 }
 
 impl Default for SolverSettings {
@@ -207,6 +221,8 @@ impl Default for SolverSettings {
             factor_reuse: 0,
             stall_window: 0,
             residual_merit: false,
+            descent_fallback: false,
+            bracketing_line_search: false,
         }
     }
 }
@@ -293,6 +309,10 @@ pub struct SolveHistory {
     pub numeric_factorizations: usize,
     /// Number of LDLT fallbacks.
     pub ldlt_fallbacks: usize,
+    /// Iterations that took the factorised tangent's direction because the
+    /// Krylov-corrected one did not descend (`SolverSettings::descent_fallback`).
+    #[serde(default)]
+    pub descent_fallbacks: usize,
     /// Seconds spent in symbolic factorisations (all of them, including
     /// those triggered inside predictors).
     pub t_symbolic: f64,

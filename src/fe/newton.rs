@@ -523,6 +523,7 @@ impl Ctx<'_, '_> {
             if let Err(e) = self.solver.solve_in_place(&mut du) {
                 return Err(StepFail::Retry(e.to_string()));
             }
+            let du_tangent = (st.krylov_iterations > 0 && st.descent_fallback).then(|| du.clone());
             if st.krylov_iterations > 0 {
                 // inexact Newton (Eisenstat–Walker, choice 2): loose early,
                 // tight as the residual falls, so convergence stays quadratic
@@ -548,7 +549,17 @@ impl Ctx<'_, '_> {
                 }
                 return Err(StepFail::Retry(e.to_string()));
             }
-            let s0 = dot(&du, &a.r_eq);
+            let mut s0 = dot(&du, &a.r_eq);
+            if s0 >= 0.0
+                && let Some(dt) = du_tangent
+            {
+                let st0 = dot(&dt, &a.r_eq);
+                if st0 < 0.0 {
+                    du = dt;
+                    s0 = st0;
+                    self.history.descent_fallbacks += 1;
+                }
+            }
             let energy = s0.abs();
             if it == 0 {
                 e0 = energy.max(e_ref);
@@ -609,7 +620,30 @@ impl Ctx<'_, '_> {
                         continue;
                     }
                     accepted = Some((v.0, eta));
-                    if st.line_search && v.1.abs() > st.line_search_tol * s0.abs() {
+                    if st.line_search
+                        && st.bracketing_line_search
+                        && s0 < 0.0
+                        && v.1 > st.line_search_tol * s0.abs()
+                    {
+                        // nearly exact: |δu·R| ≤ 0.9 |δu·R(0)| holds at
+                        // once at small η when the line is nearly straight
+                        // up to a kink near its minimum
+                        let tol = 0.25f64.min(st.line_search_tol) * s0.abs();
+                        let e = bracketed_root(
+                            |e| self.line_value(&trial, &du, e, lambda).map(|v| v.1),
+                            s0,
+                            eta,
+                            v.1,
+                            tol,
+                        );
+                        if e != eta {
+                            eta = e;
+                            accepted = Some((trial.updated(model, &self.asm.map, &du, eta), eta));
+                        }
+                    } else if st.line_search
+                        && !st.bracketing_line_search
+                        && v.1.abs() > st.line_search_tol * s0.abs()
+                    {
                         // secant search for δu·R(η) = 0 on [0, η]
                         let (mut e_prev, mut s_prev) = (0.0, s0);
                         let (mut e_cur, mut s_cur) = (eta, v.1);
@@ -675,6 +709,61 @@ impl Ctx<'_, '_> {
             st.max_iterations
         )))
     }
+}
+
+/// Line-search factor on [0, `eta`] for a descent direction: a root of
+/// the line's slope `slope`(η) = δu·R(η), given `s0` = slope(0) < 0 <
+/// `s_eta` = slope(`eta`), by the Illinois variant of regula falsi, which
+/// keeps the root bracketed, to the caller's (tight) `tol`. Why: where the
+/// slope is nearly straight up to a kink near the minimum (a node coming
+/// into contact inside the step), the secant's first trial already passed
+/// |δu·R| ≤ 0.9 |δu·R(0)|, so Newton crawled at η ≈ 0.1 towards a minimum
+/// near η ≈ 0.55 (traced on full-density SSM walking at λ = 1); a secant
+/// through the last two trials also leaves the bracket. A trial costs one
+/// residual assembly (0.2 s there, against 15 s for a factorisation).
+/// Returns the first trial with |slope| ≤ `tol`,
+/// else after six trials the bracket's lower end (the largest η known to
+/// still descend), never below 0.05 `eta`. `slope` returns None for an
+/// inadmissible trial, which shortens the bracket from above.
+fn bracketed_root(
+    mut slope: impl FnMut(f64) -> Option<f64>,
+    s0: f64,
+    eta: f64,
+    s_eta: f64,
+    tol: f64,
+) -> f64 {
+    let (mut a, mut sa) = (0.0, s0);
+    let (mut b, mut sb) = (eta, s_eta);
+    let mut side = 0i8;
+    for _ in 0..6 {
+        let mut e = b - sb * (b - a) / (sb - sa);
+        if !e.is_finite() {
+            e = 0.5 * (a + b);
+        }
+        e = e.clamp(a + 0.05 * (b - a), b - 0.05 * (b - a));
+        match slope(e) {
+            Some(s) if s.abs() <= tol => return e,
+            Some(s) if s < 0.0 => {
+                (a, sa) = (e, s);
+                if side < 0 {
+                    sb *= 0.5;
+                }
+                side = -1;
+            }
+            Some(s) => {
+                (b, sb) = (e, s);
+                if side > 0 {
+                    sa *= 0.5;
+                }
+                side = 1;
+            }
+            None => {
+                b = e;
+                side = 1;
+            }
+        }
+    }
+    a.max(0.05 * eta)
 }
 
 /// The residual norm `window` iterations ago when the residual `rnorm` now
@@ -943,7 +1032,42 @@ fn finish(model: &Model, mut ctx: Ctx<'_, '_>, state: State) -> Result<Solution,
 
 #[cfg(test)]
 mod tests {
-    use super::stalled;
+    use super::{bracketed_root, stalled};
+
+    #[test]
+    fn the_line_search_keeps_the_kinked_minimum_bracketed() {
+        // reference: the exact root of a piecewise-linear slope, the shape
+        // traced on full-density SSM walking at λ = 1: nearly straight
+        // (−1 + η) up to a node coming into contact at η = 0.53, then 14
+        // per unit η steeper; δu·R(η) = 0 at η = 8.42/15
+        let slope = |e: f64| -1.0 + e + 14.0 * (e - 0.53f64).max(0.0);
+        let root = 8.42 / 15.0;
+        // the secant's first trial (0.13) already passes the usual
+        // |δu·R| ≤ 0.9 |δu·R(0)|: the crawl seen at η ≈ 0.1
+        let e1 = 1.0 - slope(1.0) / (slope(1.0) - slope(0.0));
+        assert!(e1 < 0.15 && slope(e1).abs() <= 0.9);
+        let mut calls = 0;
+        let e = bracketed_root(
+            |e| {
+                calls += 1;
+                Some(slope(e))
+            },
+            slope(0.0),
+            1.0,
+            slope(1.0),
+            0.25,
+        );
+        assert!(
+            slope(e).abs() <= 0.25 && (e - root).abs() < 0.02,
+            "η {e}, root {root}"
+        );
+        assert!(calls <= 6, "{calls} trials");
+        // an inadmissible trial shortens the bracket from above; a line
+        // whose slope is positive everywhere past 0 ends at the floor 0.05 η
+        let e = bracketed_root(|e| (e < 0.7).then(|| slope(e)), -1.0, 1.0, slope(1.0), 0.25);
+        assert!((e - root).abs() < 0.02, "with an inadmissible end: {e}");
+        assert_eq!(bracketed_root(|_| Some(1.0), -1.0, 1.0, 1.0, 0.25), 0.05);
+    }
 
     #[test]
     fn a_damped_slow_step_is_stalled_and_a_converging_one_is_not() {

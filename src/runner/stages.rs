@@ -1331,6 +1331,11 @@ pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
     // smoothed-normal contact: the exact Jacobian GMRES solves with is not
     // symmetric, and its Newton direction can climb the energy
     settings.residual_merit = true;
+    // the edge band's energy is not convex: factorise the convexified
+    // contact tangent and keep its descending direction when GMRES's is not
+    settings.descent_fallback = true;
+    // a contact kink inside the step: keep the line minimum bracketed
+    settings.bracketing_line_search = true;
     Ok(HipFeRecipe {
         hip_fe: HipFeSettings {
             gap_tolerance: case.solver.number("gap_tolerance").unwrap_or(1e-6) * MM,
@@ -1469,6 +1474,7 @@ pub fn compute_hip_fe(
         }),
         smooth_normals: true,
         edge_taper: HIP_EDGE_TAPER,
+        convex_tangent: r.settings.descent_fallback,
         ..ContactParameters::default()
     };
     let mut pair =
@@ -1516,6 +1522,13 @@ pub fn compute_hip_fe(
     };
     let sol = crate::fe::solve_with(&model, &r.settings, &extras, Some(&report))
         .map_err(|e| fail(Stage::Solve, e))?;
+    progress(&format!(
+        "solved: {} Newton iterations, {} factorisations ({} LDLT), {} descent fallbacks",
+        sol.history.iterations.len(),
+        sol.history.numeric_factorizations,
+        sol.history.ldlt_fallbacks,
+        sol.history.descent_fallbacks
+    ));
     let res = pair
         .results(&model, &sol.displacements)
         .map_err(|e| fail(Stage::Solve, e))?;
