@@ -203,6 +203,14 @@ pub fn project_past_boundary(
     // past an edge with a neighbour as well: on the extension of that edge
     // (the neighbour's own extension meets it there, so a node crossing
     // over keeps a continuous pairing; the closer of the two is taken)
+    let [xi, eta] = onto_neighbour_edges(xi, eta, boundary);
+    let w = edge_weight([xi, eta], boundary, taper);
+    Some((finish(x, p, xi, eta, true), w))
+}
+
+/// Natural coordinates (ξ, η) past a quad's edges with a neighbour moved
+/// back onto those edges; past boundary edges (`boundary`) they stay.
+fn onto_neighbour_edges(xi: f64, eta: f64, boundary: &[bool; 4]) -> [f64; 2] {
     let onto = |v: f64, lo_open: bool, hi_open: bool| {
         if (v < -1.0 && !lo_open) || (v > 1.0 && !hi_open) {
             v.clamp(-1.0, 1.0)
@@ -210,10 +218,10 @@ pub fn project_past_boundary(
             v
         }
     };
-    let xi = onto(xi, boundary[3], boundary[1]);
-    let eta = onto(eta, boundary[0], boundary[2]);
-    let w = edge_weight([xi, eta], boundary, taper);
-    Some((finish(x, p, xi, eta, true), w))
+    [
+        onto(xi, boundary[3], boundary[1]),
+        onto(eta, boundary[0], boundary[2]),
+    ]
 }
 
 /// The edge-band weight of `p` against quad `x` as a continuous function
@@ -230,15 +238,7 @@ pub fn band_weight(x: &[Vec3; 4], p: &Vec3, boundary: &[bool; 4], taper: f64) ->
         return Some(1.0);
     }
     let (xi, eta) = minimise(x, p)?;
-    let onto = |v: f64, lo_open: bool, hi_open: bool| {
-        if (v < -1.0 && !lo_open) || (v > 1.0 && !hi_open) {
-            v.clamp(-1.0, 1.0)
-        } else {
-            v
-        }
-    };
-    let xi = onto(xi, boundary[3], boundary[1]);
-    let eta = onto(eta, boundary[0], boundary[2]);
+    let [xi, eta] = onto_neighbour_edges(xi, eta, boundary);
     Some(edge_weight([xi, eta], boundary, taper))
 }
 
