@@ -24,8 +24,15 @@ fn run_show_export_and_cache_commands() {
     let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/anderson2010_hip_coarse.study");
     let study = study.to_str().unwrap();
 
-    let (ok, out, err) = arthro(dir.path(), &["run", "--quiet", "--only", "ssm/*", study]);
+    // Not quiet, with stderr a pipe: progress comes as plain lines.
+    let (ok, out, err) = arthro(dir.path(), &["run", "--only", "ssm/*", study]);
     assert!(ok, "{out}\n{err}");
+    assert!(
+        err.contains("ssm/walking solve: computed in "),
+        "no plain progress line for the walking solve:\n{err}"
+    );
+    assert!(err.contains(" geometry (+2 cases): computed in "), "{err}");
+    assert!(err.contains("Newton iteration"), "{err}");
     assert!(out.contains("ssm/walking"), "{out}");
     assert!(out.contains("[reproduced] table2_femur_sphere"), "{out}");
     assert!(
@@ -74,9 +81,10 @@ fn run_show_export_and_cache_commands() {
         );
     }
 
-    let (ok, out, _) = arthro(dir.path(), &["run", "-q", "--only", "ssm/*", study]);
+    let (ok, out, err) = arthro(dir.path(), &["run", "-q", "--only", "ssm/*", study]);
     assert!(ok);
     assert!(out.contains("stages: 5 hit"), "{out}");
+    assert!(err.is_empty(), "--quiet printed: {err}");
 
     let (ok, shown, err) = arthro(dir.path(), &["show", &log]);
     assert!(ok, "{err}");

@@ -21,6 +21,7 @@ use key::{Key, KeyInputs, stage_key};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::Instant;
@@ -354,6 +355,10 @@ type ChainLink = (Stage, Result<Key, String>, Option<Key>, serde_json::Value);
 struct Node {
     planned: PlannedStage,
     upstream: Option<Key>,
+    /// The first case that needs the stage, with how many others share it
+    /// (for progress lines).
+    label: String,
+    shared_by: usize,
 }
 
 /// Outcome of one unique stage node.
@@ -409,10 +414,15 @@ pub fn run(
                         files: &files,
                     });
                     chain.push((p.stage, Ok(key), upstream, p.params.clone()));
-                    nodes.entry((p.stage, key)).or_insert(Node {
-                        planned: p,
-                        upstream,
-                    });
+                    nodes
+                        .entry((p.stage, key))
+                        .and_modify(|n| n.shared_by += 1)
+                        .or_insert(Node {
+                            planned: p,
+                            upstream,
+                            label: case.name.clone(),
+                            shared_by: 0,
+                        });
                     upstream = Some(key);
                 }
             }
@@ -431,6 +441,11 @@ pub fn run(
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    let log = if opts.quiet || std::io::stderr().is_terminal() {
+        None
+    } else {
+        Some(PlainLog { started })
+    };
     let warnings = Mutex::new(Vec::new());
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs.max(1))
@@ -455,7 +470,16 @@ pub fn run(
         let results: Vec<(Key, Done)> = pool.install(|| {
             todo.par_iter()
                 .map(|(key, node)| {
-                    let d = run_node(key, node, &done, &cache, pipeline, &warnings, &bar);
+                    let d = run_node(
+                        key,
+                        node,
+                        &done,
+                        &cache,
+                        pipeline,
+                        &warnings,
+                        &bar,
+                        log.as_ref(),
+                    );
                     bar.inc(1);
                     (**key, d)
                 })
@@ -534,6 +558,7 @@ pub fn run(
     })
 }
 
+#[allow(clippy::too_many_arguments)]
 fn run_node(
     key: &Key,
     node: &Node,
@@ -542,8 +567,63 @@ fn run_node(
     pipeline: &dyn Pipeline,
     warnings: &Mutex<Vec<String>>,
     bar: &ProgressBar,
+    log: Option<&PlainLog>,
 ) -> Done {
     let t0 = Instant::now();
+    let stage = node.planned.stage.name();
+    let who = if node.shared_by == 0 {
+        format!("{} {stage}", node.label)
+    } else {
+        format!("{} {stage} (+{} cases)", node.label, node.shared_by)
+    };
+    let d = run_node_inner(
+        key, node, done, cache, pipeline, warnings, bar, log, &who, t0,
+    );
+    if let Some(log) = log {
+        match &d.status {
+            Status::Computed | Status::Recomputed => {
+                log.line(&who, &format!("computed in {:.1} s", d.seconds));
+            }
+            Status::Failed(m) => log.line(&who, &format!("failed after {:.1} s: {m}", d.seconds)),
+            _ => {}
+        }
+    }
+    d
+}
+
+/// Progress as plain lines on stderr, for a log file or a pipe, where the
+/// progress bar draws nothing: the end of every computed stage, and its
+/// progress lines at most once per [`PlainLog::EVERY`] per stage.
+struct PlainLog {
+    started: Instant,
+}
+
+impl PlainLog {
+    /// The least time between two progress lines of one stage.
+    const EVERY: std::time::Duration = std::time::Duration::from_secs(10);
+
+    fn line(&self, who: &str, what: &str) {
+        eprintln!(
+            "[{:8.1} s] {who}: {what}",
+            self.started.elapsed().as_secs_f64()
+        );
+    }
+}
+
+/// [`run_node`] without the closing log line.
+#[allow(clippy::too_many_arguments)]
+fn run_node_inner(
+    key: &Key,
+    node: &Node,
+    done: &BTreeMap<Key, Done>,
+    cache: &Cache,
+    pipeline: &dyn Pipeline,
+    warnings: &Mutex<Vec<String>>,
+    bar: &ProgressBar,
+    log: Option<&PlainLog>,
+    who: &str,
+    t0: Instant,
+) -> Done {
     let stage = node.planned.stage.name();
     let warn = |w: String| {
         if let Ok(mut v) = warnings.lock() {
@@ -580,12 +660,34 @@ fn run_node(
             recomputed = true;
         }
     }
-    let progress = |line: &str| bar.set_message(format!("{stage}: {line}"));
-    match pipeline.compute(
+    // when the last plain line was printed, and the last line not printed
+    let last = Mutex::new((None::<Instant>, None::<String>));
+    let progress = |line: &str| {
+        bar.set_message(format!("{stage}: {line}"));
+        if let Some(log) = log
+            && let Ok(mut last) = last.lock()
+        {
+            if last.0.is_none_or(|t| t.elapsed() >= PlainLog::EVERY) {
+                *last = (Some(Instant::now()), None);
+                log.line(who, line);
+            } else {
+                last.1 = Some(line.to_string());
+            }
+        }
+    };
+    let computed = pipeline.compute(
         &node.planned,
         upstream_payload.as_deref().map(|v| v.as_slice()),
         &progress,
-    ) {
+    );
+    // the stage's last word (a solve's iteration count) is never dropped
+    if let Some(log) = log
+        && let Ok(mut last) = last.lock()
+        && let Some(line) = last.1.take()
+    {
+        log.line(who, &line);
+    }
+    match computed {
         Ok(product) => {
             let entry = Entry {
                 key: *key,
