@@ -33,6 +33,7 @@ fn run_show_export_and_cache_commands() {
     );
     assert!(err.contains(" geometry (+2 cases): computed in "), "{err}");
     assert!(err.contains("Newton iteration"), "{err}");
+    assert!(err.contains("(5 of 5 stages done)"), "{err}");
     assert!(out.contains("ssm/walking"), "{out}");
     assert!(out.contains("[reproduced] table2_femur_sphere"), "{out}");
     assert!(

@@ -444,7 +444,11 @@ pub fn run(
     let log = if opts.quiet || std::io::stderr().is_terminal() {
         None
     } else {
-        Some(PlainLog { started })
+        Some(PlainLog {
+            started,
+            stages: nodes.len(),
+            ended: std::sync::atomic::AtomicUsize::new(0),
+        })
     };
     let warnings = Mutex::new(Vec::new());
     let pool = rayon::ThreadPoolBuilder::new()
@@ -580,11 +584,16 @@ fn run_node(
         key, node, done, cache, pipeline, warnings, bar, log, &who, t0,
     );
     if let Some(log) = log {
+        let n = 1 + log.ended.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let of = format!("{n} of {} stages done", log.stages);
         match &d.status {
             Status::Computed | Status::Recomputed => {
-                log.line(&who, &format!("computed in {:.1} s", d.seconds));
+                log.line(&who, &format!("computed in {:.1} s ({of})", d.seconds));
             }
-            Status::Failed(m) => log.line(&who, &format!("failed after {:.1} s: {m}", d.seconds)),
+            Status::Failed(m) => log.line(
+                &who,
+                &format!("failed after {:.1} s ({of}): {m}", d.seconds),
+            ),
             _ => {}
         }
     }
@@ -592,10 +601,15 @@ fn run_node(
 }
 
 /// Progress as plain lines on stderr, for a log file or a pipe, where the
-/// progress bar draws nothing: the end of every computed stage, and its
-/// progress lines at most once per [`PlainLog::EVERY`] per stage.
+/// progress bar draws nothing: the end of every computed stage with how
+/// many of the run's stages have ended, and its progress lines at most
+/// once per [`PlainLog::EVERY`] per stage.
 struct PlainLog {
     started: Instant,
+    /// Stages of the run (computed, cached or skipped).
+    stages: usize,
+    /// Stages ended so far, for the "k of n" count.
+    ended: std::sync::atomic::AtomicUsize,
 }
 
 impl PlainLog {
