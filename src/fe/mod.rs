@@ -313,6 +313,10 @@ pub struct SolveHistory {
     /// Krylov-corrected one did not descend (`SolverSettings::descent_fallback`).
     #[serde(default)]
     pub descent_fallbacks: usize,
+    /// Iterations whose line search backtracked on |R| because no direction
+    /// descended (`SolverSettings::residual_merit`).
+    #[serde(default)]
+    pub residual_merit_steps: usize,
     /// Seconds spent in symbolic factorisations (all of them, including
     /// those triggered inside predictors).
     pub t_symbolic: f64,

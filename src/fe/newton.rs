@@ -605,6 +605,9 @@ impl Ctx<'_, '_> {
             // normals): backtrack on |R| instead, which the Newton
             // direction of the exact Jacobian always decreases
             let merit_residual = st.line_search && st.residual_merit && s0 >= 0.0;
+            if merit_residual {
+                self.history.residual_merit_steps += 1;
+            }
             let mut best_r: Option<(f64, f64)> = None;
             for _ in 0..8 {
                 if let Some(v) = self.line_value(&trial, &du, eta, lambda) {

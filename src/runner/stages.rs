@@ -1523,11 +1523,13 @@ pub fn compute_hip_fe(
     let sol = crate::fe::solve_with(&model, &r.settings, &extras, Some(&report))
         .map_err(|e| fail(Stage::Solve, e))?;
     progress(&format!(
-        "solved: {} Newton iterations, {} factorisations ({} LDLT), {} descent fallbacks",
+        "solved: {} Newton iterations, {} factorisations ({} LDLT), {} descent fallbacks, \
+         {} residual-merit line searches",
         sol.history.iterations.len(),
         sol.history.numeric_factorizations,
         sol.history.ldlt_fallbacks,
-        sol.history.descent_fallbacks
+        sol.history.descent_fallbacks,
+        sol.history.residual_merit_steps
     ));
     let res = pair
         .results(&model, &sol.displacements)
