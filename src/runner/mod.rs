@@ -471,19 +471,18 @@ pub fn run(
             continue;
         }
         bar.set_message(format!("{} ({} to do)", level.name(), todo.len()));
+        let ctx = NodeContext {
+            done: &done,
+            cache: &cache,
+            pipeline,
+            warnings: &warnings,
+            bar: &bar,
+            log: log.as_ref(),
+        };
         let results: Vec<(Key, Done)> = pool.install(|| {
             todo.par_iter()
                 .map(|(key, node)| {
-                    let d = run_node(
-                        key,
-                        node,
-                        &done,
-                        &cache,
-                        pipeline,
-                        &warnings,
-                        &bar,
-                        log.as_ref(),
-                    );
+                    let d = run_node(key, node, &ctx);
                     bar.inc(1);
                     (**key, d)
                 })
@@ -562,17 +561,18 @@ pub fn run(
     })
 }
 
-#[allow(clippy::too_many_arguments)]
-fn run_node(
-    key: &Key,
-    node: &Node,
-    done: &BTreeMap<Key, Done>,
-    cache: &Cache,
-    pipeline: &dyn Pipeline,
-    warnings: &Mutex<Vec<String>>,
-    bar: &ProgressBar,
-    log: Option<&PlainLog>,
-) -> Done {
+/// What every stage of a level runs against: the finished upstream
+/// stages, the cache, the pipeline and the progress sinks.
+struct NodeContext<'a> {
+    done: &'a BTreeMap<Key, Done>,
+    cache: &'a Cache,
+    pipeline: &'a dyn Pipeline,
+    warnings: &'a Mutex<Vec<String>>,
+    bar: &'a ProgressBar,
+    log: Option<&'a PlainLog>,
+}
+
+fn run_node(key: &Key, node: &Node, ctx: &NodeContext<'_>) -> Done {
     let t0 = Instant::now();
     let stage = node.planned.stage.name();
     let who = if node.shared_by == 0 {
@@ -580,10 +580,8 @@ fn run_node(
     } else {
         format!("{} {stage} (+{} cases)", node.label, node.shared_by)
     };
-    let d = run_node_inner(
-        key, node, done, cache, pipeline, warnings, bar, log, &who, t0,
-    );
-    if let Some(log) = log {
+    let d = run_node_inner(key, node, ctx, &who, t0);
+    if let Some(log) = ctx.log {
         let n = 1 + log.ended.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let of = format!("{n} of {} stages done", log.stages);
         match &d.status {
@@ -625,19 +623,15 @@ impl PlainLog {
 }
 
 /// [`run_node`] without the closing log line.
-#[allow(clippy::too_many_arguments)]
-fn run_node_inner(
-    key: &Key,
-    node: &Node,
-    done: &BTreeMap<Key, Done>,
-    cache: &Cache,
-    pipeline: &dyn Pipeline,
-    warnings: &Mutex<Vec<String>>,
-    bar: &ProgressBar,
-    log: Option<&PlainLog>,
-    who: &str,
-    t0: Instant,
-) -> Done {
+fn run_node_inner(key: &Key, node: &Node, ctx: &NodeContext<'_>, who: &str, t0: Instant) -> Done {
+    let NodeContext {
+        done,
+        cache,
+        pipeline,
+        warnings,
+        bar,
+        log,
+    } = *ctx;
     let stage = node.planned.stage.name();
     let warn = |w: String| {
         if let Ok(mut v) = warnings.lock() {
