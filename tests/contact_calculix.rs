@@ -363,12 +363,14 @@ fn spherical_cap_on_block_matches_calculix() {
 /// node-to-surface; a stiffer K approximates arthro's converged contact),
 /// `ADJUST` = 1e-6 mm (penetrating slave nodes moved onto the master, as
 /// arthro's overclosure removal). Coupled neo-Hookean cartilage is written
-/// as ccx's uncoupled NEO HOOKE (see `fe::export`). Measured: wall time,
-/// nodal peak pressure and Σ A_s over slave nodes with p > 0.1 MPa (the
-/// study's threshold), total reaction on the acetabular support.
+/// as ccx's uncoupled NEO HOOKE (see `fe::export`). The pair is
+/// `hip_fe_model`'s: acetabular cartilage as slave, femoral as master.
+/// Measured: wall time, nodal peak pressure and Σ A_s over slave nodes
+/// with p > 0.1 MPa (the study's threshold), total reaction on the
+/// acetabular support.
 /// `ARTHRO_KEEP_INP=path` keeps the deck.
 ///
-/// Recorded (2026-12-12, ccx 2.20, 1 thread, shared 2-core machine; 5,100
+/// Recorded with the femoral cartilage as slave (2026-12-12, ccx 2.20, 1 thread, shared 2-core machine; 5,100
 /// nodes, 3,564 C3D8, 11,478 equations): arthro converges in 23.4 s
 /// (34 Newton iterations; 48–61 s when the machine was loaded), master-face
 /// peak 12.36 MPa, area 824.1 mm², contact force 1989.68 N. ccx does not
@@ -424,7 +426,7 @@ fn coarse_hip_ssm_walking_in_calculix() {
     let t_arthro = t0.elapsed().as_secs_f64();
     match &arthro {
         Ok(p) => println!(
-            "arthro: {t_arthro:.1} s, peak {:.3} MPa (master faces), area {:.1} mm², contact force {:.2} N, {} Newton iterations",
+            "arthro: {t_arthro:.1} s, peak {:.3} MPa (acetabular faces), area {:.1} mm², contact force {:.2} N, {} Newton iterations",
             p.metrics["peak_pressure"] * 1e-6,
             p.metrics["contact_area"] * 1e6,
             p.metrics["contact_force"],

@@ -1354,7 +1354,17 @@ pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
 
 /// The FE model of a hip case: four parts, the femur driven through a rigid
 /// coupling at the joint centre, the pelvis side held, and the contact pair
-/// (slave: femoral articular faces; master: acetabular articular faces).
+/// (slave: acetabular articular faces; master: femoral articular faces).
+///
+/// Why this way round: the femoral head is convex and its cartilage
+/// (115° about the head axis) overhangs the acetabular lunate, so an
+/// acetabular node stays over the master under load and its closest
+/// point moves continuously. With the femoral cartilage as slave the
+/// master had edges inside the loaded zone (rim, fossa, notch) that
+/// femoral nodes slid over, which needed a fading band past those edges
+/// whose corners made the contact force jump; full-density Model 1 and
+/// hollow SSM stair ascent did not converge (docs/hip-fe-contact.md,
+/// items 7–10).
 pub fn hip_fe_model(
     hex: &HexMesh,
     r: &HipFeRecipe,
@@ -1438,25 +1448,49 @@ pub fn hip_fe_model(
             .map(|&(e, f)| (local[e].0, local[e].1, f as usize))
             .collect())
     };
-    let slave = faces("femoral_articular")?;
-    let master = faces("acetabular_articular")?;
-    Ok((model, slave, master))
+    let femoral = faces("femoral_articular")?;
+    let acetabular = faces("acetabular_articular")?;
+    Ok((model, acetabular, femoral))
 }
 
-/// Band past the edges of the acetabular cartilage (its rim and the edge of
-/// the fossa) over which a femoral node's contact fades out, in the master
-/// quads' natural coordinates (0.5 is a quarter of an element), for every
-/// variant and bone support. Measured on the full-density walking cases:
-/// without a band a femoral node sliding back over the rim while it
-/// penetrates the rim's extension picks up its whole force at once (the
-/// conchoid: 0 → 5.2 N at a 13 µm penetration), the residual jumps along
-/// every Newton direction and the line search crawls at η ≈ 0.13 (four
-/// load cut-backs). With the band and its conservative force
-/// (`NodeToSegment`'s band energy) full-density conchoid walking converged
-/// (44 iterations). Full-density SSM walking, which converges without a
-/// band, then stalled at λ = 0.5: not settled (docs/hip-fe-contact.md,
-/// item 7).
-pub const HIP_EDGE_TAPER: f64 = 0.5;
+/// Pressure of every acetabular articular face (index into `faces`, true
+/// pressure in MPa, current area in mm²): the mean of its four slave
+/// nodes' contact pressures, i.e. the face average of the bilinearly
+/// interpolated nodal pressure, as element-based post-processing reports
+/// it (the paper's threshold applies per face).
+fn acetabular_face_pressures(
+    hex: &HexMesh,
+    faces: &[(usize, u8)],
+    first: &crate::contact::ContactResult,
+    u: &[[f64; 3]],
+) -> Vec<(usize, f64, f64)> {
+    let mut nodal = std::collections::HashMap::new();
+    for s in &first.slave {
+        nodal.insert(s.node, s.pressure);
+    }
+    faces
+        .iter()
+        .enumerate()
+        .map(|(k, &(e, f))| {
+            let conn = hex.elements[e];
+            let ids = crate::fe::element::HEX8_FACES[f as usize].map(|i| conn[i]);
+            let x = ids.map(|n| {
+                crate::contact::Vec3::new(
+                    hex.nodes[n][0] + u[n][0],
+                    hex.nodes[n][1] + u[n][1],
+                    hex.nodes[n][2] + u[n][2],
+                )
+            });
+            let a = 0.5 * (x[2] - x[0]).cross(&(x[3] - x[1])).norm();
+            let p = ids
+                .iter()
+                .map(|n| nodal.get(n).copied().unwrap_or(0.0))
+                .sum::<f64>()
+                / 4.0;
+            (k, p, a)
+        })
+        .collect()
+}
 
 /// The FE solve of a hip case with frictionless cartilage contact.
 pub fn compute_hip_fe(
@@ -1473,7 +1507,6 @@ pub fn compute_hip_fe(
             max_updates: 50,
         }),
         smooth_normals: true,
-        edge_taper: HIP_EDGE_TAPER,
         convex_tangent: r.settings.descent_fallback,
         ..ContactParameters::default()
     };
@@ -1489,7 +1522,9 @@ pub fn compute_hip_fe(
     // per slave node (the "adjust" practice of commercial codes: there
     // the cartilage starts exactly touching, i.e. locally thinner by the
     // overlap). Translation and largest removed overlap are reported.
-    let seat = pair.seat(&model).map_err(|e| fail(Stage::Solve, e))?;
+    let shift = pair.seat(&model).map_err(|e| fail(Stage::Solve, e))?;
+    // `seat` moves the slave (acetabular) side; reported as the femur's move
+    let seat = shift.map(|v| -v);
     let overclosure = pair
         .adjust_initial_overclosure(&model)
         .map_err(|e| fail(Stage::Solve, e))?;
@@ -1539,21 +1574,22 @@ pub fn compute_hip_fe(
         .ok_or_else(|| fail(Stage::Solve, "no contact result"))?;
     let faces = &hex.face_sets["acetabular_articular"];
     let t = r.hip_fe.threshold;
+    let face_pressures = acetabular_face_pressures(hex, faces, first, &sol.displacements);
     let (mut area, mut load, mut peak, mut ap, mut w) = (0.0, 0.0, 0.0f64, 0.0, 0.0);
-    for mf in &first.master {
-        peak = peak.max(mf.pressure);
-        if mf.pressure > t {
-            let (e, f) = faces[mf.face];
+    for &(face, pressure, face_area) in &face_pressures {
+        peak = peak.max(pressure);
+        if pressure > t {
+            let (e, f) = faces[face];
             let conn = hex.elements[e];
             let yc: f64 = crate::fe::element::HEX8_FACES[f as usize]
                 .iter()
                 .map(|&i| hex.nodes[conn[i]][1])
                 .sum::<f64>()
                 / 4.0;
-            area += mf.area;
-            load += mf.pressure * mf.area;
-            ap += mf.pressure * mf.area * yc;
-            w += mf.pressure * mf.area;
+            area += face_area;
+            load += pressure * face_area;
+            ap += pressure * face_area * yc;
+            w += pressure * face_area;
         }
     }
     let fc = first.total_force;
@@ -1579,10 +1615,10 @@ pub fn compute_hip_fe(
         sol.history.iterations.len() as f64,
     );
     check_force_balance(m["contact_force"], m["applied_force"])?;
-    let faces_p: Vec<(usize, f64)> = first
-        .master
+    let faces_p: Vec<(usize, f64)> = face_pressures
         .iter()
-        .map(|mf| (mf.face, mf.pressure))
+        .filter(|fp| fp.1 > 0.0)
+        .map(|fp| (fp.0, fp.1))
         .collect();
     Ok(Product {
         summary: json!({
@@ -1592,6 +1628,8 @@ pub fn compute_hip_fe(
             "newton_iterations": sol.history.iterations.len(),
             "load_steps": sol.history.steps.len(),
             "max_penetration_mm": first.max_penetration,
+            "unpaired_slave_nodes": first.slave.iter().filter(|n| n.master_face.is_none()).count(),
+            "slave_nodes": first.slave.len(),
             "grounding_spring_residual_n": spring.residual_force(),
             "femur_translation_mm": sol.rigid_bodies.first().map(|b| b.translation),
             "max_volume_error": sol.max_volume_error,
