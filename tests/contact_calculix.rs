@@ -349,48 +349,60 @@ fn spherical_cap_on_block_matches_calculix() {
     assert!(dmax <= 0.02 * umax, "displacements differ > 2%");
 }
 
-/// Coarse hip case `ssm/walking` of `studies/anderson2010_hip_coarse.study`
-/// in both codes, for the README's performance comparison (not a CI check).
+/// Hip case `ssm/walking` of `studies/anderson2010_hip_coarse.study`
+/// (`HIP_CCX_STUDY` picks another study, e.g. the full-density one) in both
+/// codes, for the README's performance comparison (not a CI check).
 ///
 /// Reference: none (timing and agreement record). arthro: the runner's own
 /// `stages::compute_hip_fe` (augmented Lagrangian, smoothed normals,
-/// per-node overclosure removal, grounding spring on the femur). ccx: the
-/// same mesh and model (`stages::hip_fe_model`: femur = `*RIGID BODY` on
-/// the femoral bone's inner nodes, REF NODE carrying the joint force as
-/// `*CLOAD`, rotation fixed on the ROT NODE; acetabular bone outer nodes
-/// fixed), node-to-surface LINEAR penalty with K = `HIP_CCX_PENALTY_FACTOR`
-/// (default 10) × arthro's ε (ccx has no augmented Lagrangian for
-/// node-to-surface; a stiffer K approximates arthro's converged contact),
-/// `ADJUST` = 1e-6 mm (penetrating slave nodes moved onto the master, as
-/// arthro's overclosure removal). Coupled neo-Hookean cartilage is written
-/// as ccx's uncoupled NEO HOOKE (see `fe::export`). The pair is
-/// `hip_fe_model`'s: acetabular cartilage as slave, femoral as master.
-/// Measured: wall time, nodal peak pressure and Σ A_s over slave nodes
-/// with p > 0.1 MPa (the study's threshold), total reaction on the
-/// acetabular support.
-/// `ARTHRO_KEEP_INP=path` keeps the deck.
+/// seating, per-node overclosure removal, grounding spring on the femur).
+/// ccx: the same mesh and model (`stages::hip_fe_model`: femur =
+/// `*RIGID BODY` on the femoral bone's inner nodes, REF NODE carrying the
+/// joint force as `*CLOAD`, rotation fixed on the ROT NODE; acetabular bone
+/// outer nodes fixed; acetabular cartilage as slave), the femur's nodes
+/// moved by arthro's seating translation (arthro applies it as a shift
+/// only its contact sees), node-to-surface LINEAR penalty with K =
+/// `HIP_CCX_PENALTY_FACTOR` (default 10) × arthro's ε (ccx has no
+/// augmented Lagrangian for node-to-surface; a stiffer K approximates
+/// arthro's converged contact), `ADJUST` = 1e-6 mm (penetrating slave
+/// nodes moved onto the master, as arthro's overclosure removal). Coupled
+/// neo-Hookean cartilage is written as ccx's uncoupled NEO HOOKE (see
+/// `fe::export`). Measured: wall time; arthro's measure (each acetabular
+/// face's mean nodal pressure; peak, mean and area over faces above
+/// 0.1 MPa) from ccx's nodal contact stress; the nodal peak; the total
+/// reaction on the acetabular support. `ARTHRO_KEEP_INP=path` keeps the
+/// deck.
 ///
-/// Recorded with the femoral cartilage as slave (2026-12-12, ccx 2.20, 1 thread, shared 2-core machine; 5,100
-/// nodes, 3,564 C3D8, 11,478 equations): arthro converges in 23.4 s
-/// (34 Newton iterations; 48–61 s when the machine was loaded), master-face
-/// peak 12.36 MPa, area 824.1 mm², contact force 1989.68 N. ccx does not
-/// converge: with K = ε it stops at load factor 0.68 after 185 s (increment
-/// below the minimum, residual cycling), with K = 10 ε at 0.14 after
-/// 102 s — the facet-normal jumps on the faceted socket that arthro's
-/// smoothed normals remove.
+/// Recorded 2026-12-18 (ccx 2.20, 1 thread; arthro 2 threads; coarse:
+/// 5,100 nodes, 3,564 C3D8, 11,478 equations): arthro 5.2–5.3 s (25
+/// Newton iterations), peak 4.773 MPa, area 1231.3 mm², contact force
+/// 1989.68 N. ccx converges with K = ε, 10 ε and 100 ε in 13.8 / 12.7 /
+/// 12.4 s, support reaction 1989.68 N each; peak 3.76 / 4.16 / 4.41 MPa
+/// (nodal 3.86 / 4.71 / 5.28), area 1221 / 1163 / 1172 mm²: the peak
+/// approaches arthro's as K grows but is still 8 % lower at 100 ε (not
+/// explained yet: element formulation — ccx's fully integrated C3D8
+/// against arthro's mean dilatation — and facet against smoothed normals
+/// are the candidates). Without the seating (before 2026-12-18) ccx
+/// started from a 0.4 mm joint space with a free femur and diverged in
+/// its first increment; with the femoral cartilage as slave it had
+/// cycled at load factor 0.68 (K = ε) or 0.14 (K = 10 ε). Full density
+/// (`HIP_CCX_STUDY=studies/anderson2010_hip.study`): arthro 242.8 s (30
+/// Newton iterations, peak 4.643 MPa, area 1212.2 mm²); ccx (K = 10 ε)
+/// stops at once with "nonpositive jacobian determinant in element
+/// 25957" (4.4 s), not investigated yet.
 #[test]
-#[ignore = "slow: coarse hip case in arthro and CalculiX (performance record)"]
+#[ignore = "slow: hip case in arthro and CalculiX (performance record)"]
 fn coarse_hip_ssm_walking_in_calculix() {
     use arthro::contact::{Augmentation, Surface};
     use arthro::runner::stages;
     if !ccx_available() {
         return;
     }
-    let src = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/studies/anderson2010_hip_coarse.study"
-    ))
-    .unwrap();
+    let study_file = std::env::var("HIP_CCX_STUDY")
+        .unwrap_or_else(|_| "studies/anderson2010_hip_coarse.study".into());
+    let src =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(study_file))
+            .unwrap();
     let study = arthro::study::check_source(&src).unwrap();
     let case = arthro::study::expand(&study)
         .into_iter()
@@ -440,11 +452,37 @@ fn coarse_hip_ssm_walking_in_calculix() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(10.0);
-    let mut ip = InpContactPair::from_contact(&model, &pair, &slave, &master);
+    // arthro seats the femur by a rigid shift that only its contact sees;
+    // ccx gets it as a rigid move of the femur's nodes (strain-free), and
+    // its ADJUST then moves what still overlaps onto the master, as
+    // arthro's per-node overclosure removal does.
+    let seat: [f64; 3] = match &arthro {
+        Ok(p) => [0, 1, 2].map(|k| p.summary["femur_seating_mm"][k].as_f64().unwrap()),
+        Err(_) => return,
+    };
+    let mut seated = model.clone();
+    let mut femoral = BTreeSet::new();
+    for b in seated
+        .blocks
+        .iter()
+        .filter(|b| b.name.starts_with("femoral"))
+    {
+        femoral.extend(b.elements.iter().flatten().copied());
+    }
+    let moved = |x: &mut [f64; 3]| {
+        for (xk, sk) in x.iter_mut().zip(&seat) {
+            *xk += sk;
+        }
+    };
+    for &n in &femoral {
+        moved(&mut seated.nodes[n]);
+    }
+    moved(&mut seated.rigid_bodies[0].reference_point);
+    let mut ip = InpContactPair::from_contact(&seated, &pair, &slave, &master);
     ip.penalty *= factor;
     ip.tension *= factor;
     ip.adjust = Some(1e-6);
-    let support: Vec<usize> = model
+    let support: Vec<usize> = seated
         .prescribed
         .iter()
         .map(|p| p.node)
@@ -460,27 +498,33 @@ fn coarse_hip_ssm_walking_in_calculix() {
         reaction_sets: vec![("SUPPORT".into(), support)],
     };
     let keep = std::env::var_os("ARTHRO_KEEP_INP").map(std::path::PathBuf::from);
-    match run_ccx(&model, &[ip], &opt, keep.as_deref()) {
+    match run_ccx(&seated, &[ip], &opt, keep.as_deref()) {
         Ok(cc) => {
-            let s = Surface::from_faces(&model, &slave).unwrap();
-            let x = arthro::contact::current_positions(
-                &model.nodes,
-                &vec![[0.0; 3]; model.nodes.len()],
-            );
-            let area = s.nodal_geometry(&x).areas;
-            let p: Vec<f64> = s.nodes.iter().map(|&n| cc.pressure[n]).collect();
-            let peak = p.iter().cloned().fold(0.0f64, f64::max);
-            let thr = recipe.hip_fe.threshold;
-            let a: f64 = p
+            let s = Surface::from_faces(&seated, &slave).unwrap();
+            let x = arthro::contact::current_positions(&seated.nodes, &cc.u);
+            let nodal_peak = s
+                .nodes
                 .iter()
-                .zip(&area)
-                .filter(|(p, _)| **p > thr)
-                .map(|(_, a)| a)
-                .sum();
+                .map(|&n| cc.pressure[n])
+                .fold(0.0f64, f64::max);
+            // arthro's measure: each acetabular face's mean nodal pressure,
+            // over the faces above the threshold
+            let thr = recipe.hip_fe.threshold;
+            let (mut peak, mut area, mut load) = (0.0f64, 0.0, 0.0);
+            for n in &s.quads {
+                let p = n.iter().map(|&k| cc.pressure[k]).sum::<f64>() / 4.0;
+                let a = 0.5 * (x[n[2]] - x[n[0]]).cross(&(x[n[3]] - x[n[1]])).norm();
+                peak = peak.max(p);
+                if p > thr {
+                    area += a;
+                    load += p * a;
+                }
+            }
             let f = cc.reaction;
             println!(
-                "ccx (K = {factor} ε): {:.1} s, nodal peak {peak:.3} MPa, area (p > {thr} MPa) {a:.1} mm², support reaction {:.2} N",
+                "ccx (K = {factor} ε, femur seated by {seat:?} mm): {:.1} s, peak {peak:.3} MPa (acetabular faces; nodal {nodal_peak:.3}), mean {:.3} MPa, area {area:.1} mm², support reaction {:.2} N",
                 cc.seconds,
+                load / area.max(1e-300),
                 (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt()
             );
         }
