@@ -53,10 +53,13 @@
 //!
 //! # One pass or two
 //! [`Passes::One`] (default) is the right choice when one side is rigid or
-//! much stiffer/coarser (hip: slave = femoral cartilage, master =
-//! acetabular cartilage or the rigid socket): only slave nodes are kept out
-//! of the master, which is unbiased when the master is the coarser or the
-//! rigid side. For two deformable cartilage layers of similar mesh density
+//! much stiffer/coarser: only slave nodes are kept out of the master, which
+//! is unbiased when the master is the coarser or the rigid side. The hip
+//! uses one pass with the acetabular cartilage as slave although both
+//! layers have the same mesh size: a pass with the femoral cartilage as
+//! slave would have femoral nodes sliding off the lunate's edges under
+//! load (see `runner::stages::hip_fe_model`). For two deformable cartilage
+//! layers of similar mesh density whose slave nodes stay over the master
 //! [`Passes::TwoHalf`] runs both passes (each side is slave once) with
 //! weight ½ each: this removes the penetration of master nodes into the
 //! slave that one pass allows, without the over-constraint (locking) of a
