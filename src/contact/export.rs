@@ -1,5 +1,5 @@
 //! Export of a model with node-to-segment contact pairs as a CalculiX deck,
-//! for cross-checks of [`NodeToSegment`](super::NodeToSegment) against
+//! for cross-checks of [`NodeToSegment`] against
 //! `ccx` on the same mesh.
 //!
 //! The model part (nodes, C3D8 elements, materials, rigid bodies, BCs,
