@@ -7,7 +7,8 @@
 //! a hollow shell is more compliant than one backed over its whole surface,
 //! so the femur must travel further, the peak pressure fall and the contact
 //! area grow. The rim sets are checked geometrically: every rim node lies
-//! on the boundary of its shell's patch.
+//! on the boundary of its shell's patch. Both solves must leave no
+//! acetabular (slave) node without a femoral master point.
 
 use arthro::runner::stages::{self, BoneSupport};
 
@@ -71,6 +72,14 @@ fn hollow_shells_bend_and_spread_the_contact() {
     for p in [&b, &h] {
         let f = p.metrics["contact_force"] / p.metrics["applied_force"];
         assert!((f - 1.0).abs() < 1e-4, "contact / applied = {f}");
+        // the premise of the acetabular slave (`stages::hip_fe_model`):
+        // the femoral cartilage overhangs the lunate, so every acetabular
+        // node has a master point at the solution
+        assert_eq!(
+            p.summary["unpaired_slave_nodes"], 0,
+            "of {} slave nodes",
+            p.summary["slave_nodes"]
+        );
     }
     let travel = |p: &arthro::runner::Product| {
         let t = &p.summary["femur_translation_mm"];
