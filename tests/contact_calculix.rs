@@ -507,13 +507,12 @@ fn coarse_hip_ssm_walking_in_calculix() {
                 .iter()
                 .map(|&n| cc.pressure[n])
                 .fold(0.0f64, f64::max);
-            // arthro's measure: each acetabular face's mean nodal pressure,
-            // over the faces above the threshold
+            // arthro's measure from ccx's nodal stress, over the faces above
+            // the threshold
             let thr = recipe.hip_fe.threshold;
             let (mut peak, mut area, mut load) = (0.0f64, 0.0, 0.0);
-            for n in &s.quads {
-                let p = n.iter().map(|&k| cc.pressure[k]).sum::<f64>() / 4.0;
-                let a = 0.5 * (x[n[2]] - x[n[0]]).cross(&(x[n[3]] - x[n[1]])).norm();
+            let faces = &up.mesh.face_sets["acetabular_articular"];
+            for (_, p, a) in stages::face_mean_pressures(&up.mesh, faces, &cc.pressure, &x) {
                 peak = peak.max(p);
                 if p > thr {
                     area += a;

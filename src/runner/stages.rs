@@ -1453,40 +1453,29 @@ pub fn hip_fe_model(
     Ok((model, acetabular, femoral))
 }
 
-/// Pressure of every acetabular articular face (index into `faces`, true
-/// pressure in MPa, current area in mm²): the mean of its four slave
-/// nodes' contact pressures, i.e. the face average of the bilinearly
+/// Pressure of every face in `faces` (index into `faces`, pressure in MPa,
+/// area in mm² at the positions `x`): the mean of its four nodes' pressures
+/// (`nodal`, by global node), i.e. the face average of the bilinearly
 /// interpolated nodal pressure, as element-based post-processing reports
-/// it (the paper's threshold applies per face).
-fn acetabular_face_pressures(
+/// it (the paper's threshold applies per face). The hip's acetabular
+/// measure; `tests/contact_calculix.rs` applies it to CalculiX's stress.
+pub fn face_mean_pressures(
     hex: &HexMesh,
     faces: &[(usize, u8)],
-    first: &crate::contact::ContactResult,
-    u: &[[f64; 3]],
+    nodal: &[f64],
+    x: &[crate::contact::Vec3],
 ) -> Vec<(usize, f64, f64)> {
-    let mut nodal = std::collections::HashMap::new();
-    for s in &first.slave {
-        nodal.insert(s.node, s.pressure);
-    }
     faces
         .iter()
         .enumerate()
         .map(|(k, &(e, f))| {
             let conn = hex.elements[e];
             let ids = crate::fe::element::HEX8_FACES[f as usize].map(|i| conn[i]);
-            let x = ids.map(|n| {
-                crate::contact::Vec3::new(
-                    hex.nodes[n][0] + u[n][0],
-                    hex.nodes[n][1] + u[n][1],
-                    hex.nodes[n][2] + u[n][2],
-                )
-            });
-            let a = 0.5 * (x[2] - x[0]).cross(&(x[3] - x[1])).norm();
-            let p = ids
-                .iter()
-                .map(|n| nodal.get(n).copied().unwrap_or(0.0))
-                .sum::<f64>()
-                / 4.0;
+            let a = 0.5
+                * (x[ids[2]] - x[ids[0]])
+                    .cross(&(x[ids[3]] - x[ids[1]]))
+                    .norm();
+            let p = ids.iter().map(|&n| nodal[n]).sum::<f64>() / 4.0;
             (k, p, a)
         })
         .collect()
@@ -1574,7 +1563,12 @@ pub fn compute_hip_fe(
         .ok_or_else(|| fail(Stage::Solve, "no contact result"))?;
     let faces = &hex.face_sets["acetabular_articular"];
     let t = r.hip_fe.threshold;
-    let face_pressures = acetabular_face_pressures(hex, faces, first, &sol.displacements);
+    let mut nodal = vec![0.0; hex.nodes.len()];
+    for n in &first.slave {
+        nodal[n.node] = n.pressure;
+    }
+    let x = crate::contact::current_positions(&hex.nodes, &sol.displacements);
+    let face_pressures = face_mean_pressures(hex, faces, &nodal, &x);
     let (mut area, mut load, mut peak, mut ap, mut w) = (0.0, 0.0, 0.0f64, 0.0, 0.0);
     for &(face, pressure, face_area) in &face_pressures {
         peak = peak.max(pressure);
