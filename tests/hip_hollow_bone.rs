@@ -1,13 +1,16 @@
 //! Hollow cortical shells (`bone_support = hollow`, trabecular bone omitted
-//! as in Anderson 2010): each shell is held only along the rim of its
-//! patch, so it bends under the contact and spreads it.
+//! as in Anderson 2010, the bundled hip studies' setting): each shell is
+//! meshed past the cartilage and held only along its far edge, so it bends
+//! under the contact and spreads it. The backed model here is the same mesh
+//! held over the femoral shell's inner and the acetabular shell's outer
+//! surface.
 //!
 //! References: the load itself (contact force = applied force, 1e-4, the
 //! runner's force-balance guard) and the backed model of the same case:
 //! a hollow shell is more compliant than one backed over its whole surface,
 //! so the femur must travel further, the peak pressure fall and the contact
-//! area grow. The rim sets are checked geometrically: every rim node lies
-//! on the boundary of its shell's patch. Both solves must leave no
+//! area grow. The rim sets hold each shell through its thickness (their
+//! positions are checked in `tests/mesh_quality.rs`). Both solves must leave no
 //! acetabular (slave) node without a femoral master point.
 
 use arthro::runner::stages::{self, BoneSupport};
@@ -18,11 +21,9 @@ fn case(hollow: bool) -> arthro::study::Case {
     let mut src =
         std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(STUDY))
             .unwrap();
-    if hollow {
-        src = src.replace(
-            "    bone        = cortical\n",
-            "    bone        = cortical\n    bone_support = hollow\n",
-        );
+    assert!(src.contains("    bone_support = hollow\n"));
+    if !hollow {
+        src = src.replace("    bone_support = hollow\n", "    bone_support = backed\n");
     }
     let study = arthro::study::check_source(&src).unwrap();
     arthro::study::expand(&study)
@@ -39,31 +40,20 @@ fn hollow_shells_bend_and_spread_the_contact() {
     assert_eq!(rb.bone_support, BoneSupport::Backed);
     assert_eq!(rh.bone_support, BoneSupport::Hollow);
 
+    // one mesh, the hollow case's (shells past the cartilage), both ways
     let up = stages::hip_mesh_payload(&hollow).unwrap();
     let mesh = &up.mesh;
-    // rim nodes: a proper subset of the bone nodes, on both surfaces of
-    // each shell (held through the thickness)
-    for (rim, inner, outer) in [
-        (
-            "femoral_bone_rim",
-            "femoral_bone_inner",
-            "femoral_interface",
-        ),
-        (
-            "acetabular_bone_rim",
-            "acetabular_interface",
-            "acetabular_bone_outer",
-        ),
+    // rim nodes: a proper subset of the bone nodes, through each shell's
+    // thickness (one bone layer: as many on the held surface as off it)
+    for (rim, surface) in [
+        ("femoral_bone_rim", "femoral_bone_inner"),
+        ("acetabular_bone_rim", "acetabular_bone_outer"),
     ] {
         let r = &mesh.node_sets[rim];
-        let (i, o) = (&mesh.node_sets[inner], &mesh.node_sets[outer]);
-        let on_i = r.iter().filter(|n| i.binary_search(n).is_ok()).count();
-        let on_o = r.iter().filter(|n| o.binary_search(n).is_ok()).count();
-        assert!(
-            on_i > 0 && on_i == on_o,
-            "{rim}: {on_i} inner, {on_o} outer"
-        );
-        assert!(on_i < i.len() / 4, "{rim}: {on_i} of {} nodes", i.len());
+        let s = &mesh.node_sets[surface];
+        let on = r.iter().filter(|n| s.binary_search(n).is_ok()).count();
+        assert!(on > 0 && 2 * on == r.len(), "{rim}: {on} of {}", r.len());
+        assert!(on < s.len() / 4, "{rim}: {on} of {} nodes", s.len());
     }
 
     let quiet = |_: &str| {};

@@ -533,3 +533,125 @@ fn masked_disc_layout_removes_fossa_and_notch_cells() {
     let fcount = |m: &HexMesh| m.element_part.iter().filter(|&&p| p == fid).count();
     assert_eq!(fcount(&masked), fcount(&conforming));
 }
+
+/// Hollow shells are meshed past the cartilage (`BoneShells::Extended`):
+/// the cartilage is the same patch as without the extension (same element
+/// count per part, same articular area within the notch's column rounding),
+/// every node is used by an element, the bone covers the fossa and notch
+/// and reaches the femoral neck, and the shells' held rims are the bones'
+/// far edges (femoral at the extent, acetabular at the cup's rim).
+#[test]
+fn extended_shells_reach_past_the_cartilage() {
+    use arthro::mesh::BoneShells;
+    let extent = 140f64.to_radians();
+    for (h, layers) in [(3.0, 2), (1.05, 4)] {
+        let base = MeshParams {
+            element_size: h,
+            cartilage_layers: layers,
+            bone_layers: 1,
+            ..MeshParams::coarse()
+        };
+        let ext = MeshParams {
+            bone_shells: BoneShells::Extended {
+                femoral_extent: extent,
+            },
+            ..base
+        };
+        for v in [Variant::SubjectSpecific, Variant::Sphere] {
+            let g = apply_variant(ssm(), v, None).unwrap();
+            let (a, b) = (mesh_hip(&g, &base).unwrap(), mesh_hip(&g, &ext).unwrap());
+            let (qa, qb) = (check_quality(&a).unwrap(), check_quality(&b).unwrap());
+            println!(
+                "{:>6} h={h}: elements {} -> {} per part {:?} -> {:?}; min SJ {:.3} -> {:.3}, max AR {:.1} -> {:.1}",
+                v.id(),
+                qa.n_elements,
+                qb.n_elements,
+                qa.elements_per_part,
+                qb.elements_per_part,
+                qa.min_scaled_jacobian,
+                qb.min_scaled_jacobian,
+                qa.max_aspect_ratio,
+                qb.max_aspect_ratio
+            );
+            assert_eq!(qb.n_inverted, 0);
+            assert!(qb.min_scaled_jacobian > 0.3, "{}", qb.min_scaled_jacobian);
+            // femoral cartilage: the same disc
+            assert_eq!(qa.elements_per_part[0], qb.elements_per_part[0]);
+            // bone: more than under the cartilage alone
+            for k in [2, 3] {
+                assert!(
+                    qb.elements_per_part[k] as f64 > 1.2 * qa.elements_per_part[k] as f64,
+                    "part {k}"
+                );
+            }
+            // every node belongs to an element (no free, unheld nodes)
+            let mut used = vec![false; b.nodes.len()];
+            for e in &b.elements {
+                for &n in e {
+                    used[n] = true;
+                }
+            }
+            assert!(used.iter().all(|&u| u), "orphan nodes");
+            // articular faces: the acetabular area within 3 % of the
+            // conforming lunate's (notch edges on the nearest columns),
+            // the femoral area equal
+            let area = |m: &HexMesh, set: &str| -> f64 {
+                m.face_sets[set]
+                    .iter()
+                    .map(|&(e, f)| {
+                        let q = HEX_FACES[f as usize].map(|i| m.nodes[m.elements[e][i]]);
+                        let d1 = [0, 1, 2].map(|k| q[2][k] - q[0][k]);
+                        let d2 = [0, 1, 2].map(|k| q[3][k] - q[1][k]);
+                        let c = [
+                            d1[1] * d2[2] - d1[2] * d2[1],
+                            d1[2] * d2[0] - d1[0] * d2[2],
+                            d1[0] * d2[1] - d1[1] * d2[0],
+                        ];
+                        0.5 * norm(c)
+                    })
+                    .sum()
+            };
+            let (fa, fb) = (area(&a, "femoral_articular"), area(&b, "femoral_articular"));
+            assert!((fa - fb).abs() < 1e-9 * fa, "femoral {fa} vs {fb}");
+            let (aa, ab) = (
+                area(&a, "acetabular_articular"),
+                area(&b, "acetabular_articular"),
+            );
+            assert!((ab / aa - 1.0).abs() < 0.03, "acetabular {aa} vs {ab}");
+            // held rims: acetabular rim nodes all at the cup's rim angle,
+            // femoral rim nodes at the extent about the head axis
+            let angle = |p: [f64; 3], axis: [f64; 3]| {
+                let u = unit([
+                    p[0] - g.frame.joint_centre[0],
+                    p[1] - g.frame.joint_centre[1],
+                    p[2] - g.frame.joint_centre[2],
+                ]);
+                (u[0] * axis[0] + u[1] * axis[1] + u[2] * axis[2])
+                    .clamp(-1.0, 1.0)
+                    .acos()
+            };
+            for &n in &b.node_sets["acetabular_bone_rim"] {
+                let psi = angle(b.nodes[n], g.frame.acetabular_pole);
+                assert!((psi - g.lunate.rim).abs() < 1e-6, "acetabular rim at {psi}");
+            }
+            for &n in &b.node_sets["femoral_bone_rim"] {
+                let psi = angle(b.nodes[n], g.femoral_cap.axis);
+                assert!((psi - extent).abs() < 1e-6, "femoral rim at {psi}");
+            }
+            // interface sets stay the cartilage's
+            for (set, part) in [("femoral_interface", 0), ("acetabular_interface", 1)] {
+                let mut cart = vec![false; b.nodes.len()];
+                for (e, el) in b.elements.iter().enumerate() {
+                    if b.element_part[e] == part {
+                        for &n in el {
+                            cart[n] = true;
+                        }
+                    }
+                }
+                assert!(b.node_sets[set].iter().all(|&n| cart[n]), "{set}");
+                let (na, nb) = (a.node_sets[set].len() as f64, b.node_sets[set].len() as f64);
+                assert!((nb / na - 1.0).abs() < 0.03, "{set}: {na} vs {nb}");
+            }
+        }
+    }
+}

@@ -22,13 +22,17 @@ pub struct Segment {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Extruded {
     /// `levels[k][j]`: global node of 2-D node `j` at level `k`
-    /// (level 0 on surface 0, increasing outwards).
+    /// (level 0 on surface 0, increasing outwards), or [`ABSENT`].
     pub levels: Vec<Vec<usize>>,
     /// Level index of each surface.
     pub surface_level: Vec<usize>,
     /// `layer_elements[k]`: global elements between levels `k` and `k + 1`.
     pub layer_elements: Vec<Vec<usize>>,
 }
+
+/// Marker in [`Extruded::levels`] for a 2-D node that has no node on that
+/// level (no active cell of [`extrude_masked`] touches it there).
+pub const ABSENT: usize = usize::MAX;
 
 /// Extrude `quads` (mapped through `chart`) between `surfaces` (distances
 /// along the rays; `surfaces.len() == segments.len() + 1`), appending
@@ -43,24 +47,61 @@ pub fn extrude(
     segments: &[Segment],
     names: &[&'static str],
 ) -> Result<Extruded, MeshError> {
+    let all = vec![None; segments.len()];
+    extrude_masked(mesh, quads, chart, surfaces, segments, names, &all)
+}
+
+/// [`extrude`] where segment `k` fills only the cells `c` with
+/// `active[k][c]` (`None`: every cell), e.g. a bone shell that extends past
+/// its cartilage. Nodes are made only where an active cell needs them
+/// (others are [`ABSENT`] in `levels`), and thickness is checked only there.
+pub fn extrude_masked(
+    mesh: &mut HexMesh,
+    quads: &QuadMesh2,
+    chart: &dyn Chart,
+    surfaces: &[&dyn Fn(&Ray) -> f64],
+    segments: &[Segment],
+    names: &[&'static str],
+    active: &[Option<Vec<bool>>],
+) -> Result<Extruded, MeshError> {
     if surfaces.len() != segments.len() + 1
         || names.len() != segments.len()
+        || active.len() != segments.len()
         || segments.iter().any(|s| s.layers == 0)
+        || active
+            .iter()
+            .flatten()
+            .any(|a| a.len() != quads.quads.len())
     {
         return Err(MeshError::InvalidParameter {
             name: "extrude",
-            reason: "need one more surface than segments, a name per segment and ≥ 1 layer each",
+            reason: "need one more surface than segments, a name and a cell mask (or none) per segment and ≥ 1 layer each",
         });
     }
+    let on = |k: usize, c: usize| active[k].as_ref().is_none_or(|a| a[c]);
+    // used[k][j]: 2-D node j carries nodes of segment k
+    let used: Vec<Vec<bool>> = (0..segments.len())
+        .map(|k| {
+            let mut u = vec![false; quads.points.len()];
+            for (c, q) in quads.quads.iter().enumerate() {
+                if on(k, c) {
+                    for &j in q {
+                        u[j] = true;
+                    }
+                }
+            }
+            u
+        })
+        .collect();
     let rays: Vec<Ray> = quads.points.iter().map(|x| chart.ray(*x)).collect();
     let radii: Vec<Vec<f64>> = surfaces
         .iter()
         .map(|s| rays.iter().map(s).collect())
         .collect();
     for (k, seg) in names.iter().enumerate() {
-        for (lo, hi) in radii[k].iter().zip(&radii[k + 1]) {
+        for (j, (lo, hi)) in radii[k].iter().zip(&radii[k + 1]).enumerate() {
             let t = hi - lo;
-            if !strictly_positive(t) {
+            if used[k][j] && !strictly_positive(t) {
                 return Err(MeshError::NonPositiveThickness {
                     part: seg.to_string(),
                     thickness: t,
@@ -74,10 +115,16 @@ pub fn extrude(
         let first = if k == 0 { 0 } else { 1 };
         for l in first..=seg.layers {
             let s = l as f64 / seg.layers as f64;
+            // a shared surface level also serves the next segment
+            let needed =
+                |j: usize| used[k][j] || (l == seg.layers && used.get(k + 1).is_some_and(|u| u[j]));
             let ids: Vec<usize> = rays
                 .iter()
                 .enumerate()
                 .map(|(j, ray)| {
+                    if !needed(j) {
+                        return ABSENT;
+                    }
                     let r = (1.0 - s) * radii[k][j] + s * radii[k + 1][j];
                     mesh.nodes.push(ray.at(r));
                     mesh.nodes.len() - 1
@@ -89,11 +136,14 @@ pub fn extrude(
     }
     let mut layer_elements = Vec::new();
     let mut level = 0;
-    for seg in segments {
+    for (k, seg) in segments.iter().enumerate() {
         for _ in 0..seg.layers {
             let (lo, hi) = (&levels[level], &levels[level + 1]);
             let mut ids = Vec::with_capacity(quads.quads.len());
-            for q in &quads.quads {
+            for (c, q) in quads.quads.iter().enumerate() {
+                if !on(k, c) {
+                    continue;
+                }
                 mesh.elements.push([
                     lo[q[0]], lo[q[1]], lo[q[2]], lo[q[3]], hi[q[0]], hi[q[1]], hi[q[2]], hi[q[3]],
                 ]);

@@ -46,7 +46,7 @@ use thiserror::Error;
 
 use crate::geometry::hip::HipGeometry;
 use chart::{Ray, SphereChart};
-use extrude::{Segment, extrude};
+use extrude::{Segment, extrude_masked};
 use quad::QuadMesh2;
 
 /// Local node lists of the six faces (Abaqus S1..S6 → 0..5). As in Abaqus,
@@ -248,6 +248,27 @@ pub struct MeshParams {
     pub bone_layers: usize,
     /// Acetabular lunate layout.
     pub acetabular_layout: AcetabularLayout,
+    /// How far the cortical shells are meshed.
+    #[serde(default)]
+    pub bone_shells: BoneShells,
+}
+
+/// How far the hip's cortical shells are meshed.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub enum BoneShells {
+    /// Under the cartilage only: each shell is its cartilage patch extruded
+    /// (enough where the shell is backed over its whole surface).
+    #[default]
+    UnderCartilage,
+    /// Past the cartilage, as hollow bone needs (Anderson 2010 meshed the
+    /// whole pelvis and proximal femur as shells): the femoral shell down
+    /// the head to polar angle `femoral_extent` (rad) about the head axis,
+    /// the head–neck junction; the acetabular shell across the fossa and
+    /// the notch, to the rim. The rest of each bone is taken as rigid.
+    Extended {
+        /// Polar angle about the head axis where the femoral shell ends (rad).
+        femoral_extent: f64,
+    },
 }
 
 impl Default for MeshParams {
@@ -266,6 +287,7 @@ impl MeshParams {
             cartilage_layers: 2,
             bone_layers: 1,
             acetabular_layout: AcetabularLayout::Conforming,
+            bone_shells: BoneShells::UnderCartilage,
         }
     }
 
@@ -277,6 +299,7 @@ impl MeshParams {
             cartilage_layers: 4,
             bone_layers: 1,
             acetabular_layout: AcetabularLayout::Conforming,
+            bone_shells: BoneShells::UnderCartilage,
         }
     }
 
@@ -392,6 +415,110 @@ pub fn acetabular_quads(
     Ok((q, chart))
 }
 
+/// Quad mesh of the femoral cortical shell extended past the cartilage cap
+/// to polar angle `extent` (rad): the cap's O-grid disc welded to a ring
+/// out to `extent`. Returns the mesh, its chart and which cells carry
+/// cartilage (the disc's).
+pub fn femoral_shell_quads(
+    g: &HipGeometry,
+    h: f64,
+    extent: f64,
+) -> Result<(QuadMesh2, SphereChart, Vec<bool>), MeshError> {
+    use std::f64::consts::PI;
+    let (disc, chart) = femoral_quads(g, h)?;
+    let rho = g.femoral_cap.half_angle;
+    if !(extent > rho && extent < PI) {
+        return Err(MeshError::InvalidParameter {
+            name: "femoral shell extent",
+            reason: "must lie between the cartilage cap's half-angle and 180°",
+        });
+    }
+    let r = reference_radius(g)?;
+    // the disc's rim has 4n nodes at −π/4 + 2πp/(4n): the ring matches them
+    let n_rim = disc.boundary_nodes().len();
+    let n_ext = ((r * (extent - rho) / h).ceil() as usize).max(1);
+    let phi0 = -PI / 4.0;
+    let ring = QuadMesh2::annulus_sector(|_| rho, |_| extent, phi0, phi0 + 2.0 * PI, n_ext, n_rim)?;
+    let cartilage = disc.quads.len();
+    let merged = disc.merge(&ring, 1e-9 * rho)?;
+    let cells = (0..merged.quads.len()).map(|c| c < cartilage).collect();
+    Ok((merged, chart, cells))
+}
+
+/// Quad mesh of the acetabular cortical shell over the whole cup to the
+/// rim (lunate, fossa and notch): an O-grid disc inside the fossa, a ring
+/// out to the fossa boundary and a ring from it to the rim whose cells in
+/// the lunate's azimuth range carry the cartilage. The last ring's node
+/// columns fall on the notch edges, so the cartilage keeps the lunate's
+/// smooth boundaries (as [`AcetabularLayout::Conforming`]).
+pub fn acetabular_shell_quads(
+    g: &HipGeometry,
+    h: f64,
+) -> Result<(QuadMesh2, SphereChart, Vec<bool>), MeshError> {
+    use std::f64::consts::PI;
+    let f = &g.frame;
+    let chart = SphereChart {
+        centre: f.joint_centre,
+        pole: f.acetabular_pole,
+        e1: f.acetabular_e1,
+        e2: f.acetabular_e2,
+    };
+    let l = g.lunate;
+    let r = reference_radius(g)?;
+    let (phi0, phi1) = l.azimuth_range();
+    let inner_min = l.fossa - l.fossa_eccentricity.abs();
+    let inner_max = l.fossa + l.fossa_eccentricity.abs();
+    let psi_c = 0.6 * inner_min;
+    // azimuthal divisions: the lunate's spacing at the rim, a multiple of 4
+    let turns = (2.0 * PI * r * l.rim.sin().min(1.0) / h).ceil() as usize;
+    let n_total = turns.div_ceil(4).max(2) * 4;
+    let n = n_total / 4;
+    let core = (n as f64 * h / (2.0 * r)).min(0.45 * psi_c);
+    let n_ring = ((r * (psi_c - 1.2 * core) / h).ceil() as usize).max(1);
+    let disc = QuadMesh2::disc_ogrid(psi_c, core, n, n_ring)?;
+    let span = phi1 - phi0;
+    let n_l = ((n_total as f64 * span / (2.0 * PI)).round() as usize).clamp(2, n_total);
+    let n_notch = n_total - n_l;
+    // azimuth of column t·n_total: uniform over the lunate, then the notch
+    let phi_at = |t: f64| {
+        let j = t * n_total as f64;
+        if n_notch == 0 || j <= n_l as f64 {
+            phi0 + span * j / n_l as f64
+        } else {
+            phi1 + (2.0 * PI - span) * (j - n_l as f64) / n_notch as f64
+        }
+    };
+    let polar = |psi: f64, phi: f64| [psi * phi.cos(), psi * phi.sin()];
+    let fossa = |t: f64| {
+        let phi = phi_at(t);
+        polar(l.inner(phi), phi)
+    };
+    // pair column 0 (at φ0) with the disc's rim node nearest φ0
+    let step = 2.0 * PI / n_total as f64;
+    let shift = ((phi0 + PI / 4.0) / step).round();
+    let circle = |t: f64| polar(psi_c, -PI / 4.0 + step * (t * n_total as f64 + shift));
+    let n_mid = ((r * (inner_max - psi_c) / h).ceil() as usize).max(1);
+    let mid = QuadMesh2::ring_between(circle, fossa, true, n_mid, n_total)?;
+    let width = (0..64)
+        .map(|i| {
+            let phi = phi0 + span * i as f64 / 63.0;
+            l.outer(phi) - l.inner(phi)
+        })
+        .fold(0.0, f64::max);
+    let n_r = ((r * width / h).ceil() as usize).max(1);
+    let rim = |t: f64| polar(l.outer(phi_at(t)), phi_at(t));
+    let outer = QuadMesh2::ring_between(fossa, rim, true, n_r, n_total)?;
+    let tol = 1e-9 * l.rim;
+    let inside = disc.merge(&mid, tol)?;
+    let offset = inside.quads.len();
+    let merged = inside.merge(&outer, tol)?;
+    // ring_between numbers cells column by column: column j < n_l is lunate
+    let cells = (0..merged.quads.len())
+        .map(|c| c >= offset && (c - offset) / n_r < n_l)
+        .collect();
+    Ok((merged, chart, cells))
+}
+
 fn set_of(levels: &[usize]) -> Vec<usize> {
     let mut v = levels.to_vec();
     v.sort_unstable();
@@ -422,13 +549,25 @@ pub fn mesh_hip(g: &HipGeometry, mp: &MeshParams) -> Result<HexMesh, MeshError> 
         part("acetabular_bone", PartKind::Bone, g.bone_rigid),
     ]);
     let h = mp.element_size;
+    // each side: its 2-D mesh, chart and (extended shells) the cartilage cells
+    let ((fq, fc, f_cart), (aq, ac, a_cart)) = match mp.bone_shells {
+        BoneShells::UnderCartilage => {
+            let (fq, fc) = femoral_quads(g, h)?;
+            let (aq, ac) = acetabular_quads(g, h, mp.acetabular_layout)?;
+            ((fq, fc, None), (aq, ac, None))
+        }
+        BoneShells::Extended { femoral_extent } => {
+            let (fq, fc, fm) = femoral_shell_quads(g, h, femoral_extent)?;
+            let (aq, ac, am) = acetabular_shell_quads(g, h)?;
+            ((fq, fc, Some(fm)), (aq, ac, Some(am)))
+        }
+    };
     // Femur: cortical inner → bone interface → articular.
-    let (fq, fc) = femoral_quads(g, h)?;
     let tcf = g.femoral_cortical_thickness;
     let fb_in = |r: &Ray| g.femoral_bone.radius(r.dir) - tcf;
     let fb = |r: &Ray| g.femoral_bone.radius(r.dir);
     let fa = |r: &Ray| g.femoral_articular.radius(r.dir);
-    let fe = extrude(
+    let fe = extrude_masked(
         &mut mesh,
         &fq,
         &fc,
@@ -444,14 +583,14 @@ pub fn mesh_hip(g: &HipGeometry, mp: &MeshParams) -> Result<HexMesh, MeshError> 
             },
         ],
         &["femoral_bone", "femoral_cartilage"],
+        &[None, f_cart.clone()],
     )?;
     // Acetabulum: articular → bone interface → cortical outer.
-    let (aq, ac) = acetabular_quads(g, h, mp.acetabular_layout)?;
     let tca = g.acetabular_cortical_thickness;
     let aa = |r: &Ray| g.acetabular_articular.radius(r.dir);
     let ab = |r: &Ray| g.acetabular_bone.radius(r.dir);
     let ab_out = |r: &Ray| g.acetabular_bone.radius(r.dir) + tca;
-    let ae = extrude(
+    let ae = extrude_masked(
         &mut mesh,
         &aq,
         &ac,
@@ -467,29 +606,54 @@ pub fn mesh_hip(g: &HipGeometry, mp: &MeshParams) -> Result<HexMesh, MeshError> 
             },
         ],
         &["acetabular_cartilage", "acetabular_bone"],
+        &[a_cart.clone(), None],
     )?;
     if mesh.nodes.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
         return Err(MeshError::SurfaceEvaluation("hip surface"));
     }
     mesh.validate()?;
+    // the 2-D nodes of the cartilage cells (all, without a mask)
+    let cartilage_nodes = |q: &QuadMesh2, cells: &Option<Vec<bool>>| -> Vec<bool> {
+        let mut on = vec![cells.is_none(); q.points.len()];
+        if let Some(m) = cells {
+            for (c, quad) in q.quads.iter().enumerate() {
+                if m[c] {
+                    for &j in quad {
+                        on[j] = true;
+                    }
+                }
+            }
+        }
+        on
+    };
+    let (f_on, a_on) = (cartilage_nodes(&fq, &f_cart), cartilage_nodes(&aq, &a_cart));
+    let level = |ids: &[usize], on: Option<&[bool]>| -> Vec<usize> {
+        let v: Vec<usize> = ids
+            .iter()
+            .enumerate()
+            .filter(|&(j, &n)| n != extrude::ABSENT && on.is_none_or(|o| o[j]))
+            .map(|(_, &n)| n)
+            .collect();
+        set_of(&v)
+    };
     let ns = &mut mesh.node_sets;
-    ns.insert("femoral_bone_inner".into(), set_of(&fe.levels[0]));
+    ns.insert("femoral_bone_inner".into(), level(&fe.levels[0], None));
     ns.insert(
         "femoral_interface".into(),
-        set_of(&fe.levels[fe.surface_level[1]]),
+        level(&fe.levels[fe.surface_level[1]], Some(&f_on)),
     );
     ns.insert(
         "femoral_articular".into(),
-        set_of(&fe.levels[fe.surface_level[2]]),
+        level(&fe.levels[fe.surface_level[2]], None),
     );
-    ns.insert("acetabular_articular".into(), set_of(&ae.levels[0]));
+    ns.insert("acetabular_articular".into(), level(&ae.levels[0], None));
     ns.insert(
         "acetabular_interface".into(),
-        set_of(&ae.levels[ae.surface_level[1]]),
+        level(&ae.levels[ae.surface_level[1]], Some(&a_on)),
     );
     ns.insert(
         "acetabular_bone_outer".into(),
-        set_of(&ae.levels[ae.surface_level[2]]),
+        level(&ae.levels[ae.surface_level[2]], None),
     );
     // the rim of a shell: its boundary nodes on every level of the bone
     let rim = |ex: &extrude::Extruded, q: &QuadMesh2, levels: std::ops::RangeInclusive<usize>| {
@@ -497,6 +661,7 @@ pub fn mesh_hip(g: &HipGeometry, mp: &MeshParams) -> Result<HexMesh, MeshError> 
         let mut v: Vec<usize> = levels
             .flat_map(|k| edge.iter().map(move |&j| (k, j)))
             .map(|(k, j)| ex.levels[k][j])
+            .filter(|&n| n != extrude::ABSENT)
             .collect();
         v.sort_unstable();
         v.dedup();

@@ -170,15 +170,33 @@ pub fn geometry_recipe(case: &Case) -> GeometryRecipe {
     }
 }
 
+/// Default polar angle about the femoral head axis where a hollow femoral
+/// shell ends and is held (deg): the head–neck junction, where the head
+/// (radius ≈ 25 mm) narrows to a neck of about 0.65 of its radius
+/// (sin 140° ≈ 0.64).
+pub const HIP_FEMORAL_SHELL_EXTENT_DEG: f64 = 140.0;
+
 /// The mesh recipe of a case.
 pub fn mesh_recipe(case: &Case) -> MeshRecipe {
     let n = |k: &str, d: f64| case.mesh.number(k).unwrap_or(d);
+    // hollow shells are meshed past the cartilage (trabecular bone omitted,
+    // each shell held far from the contact, as the paper's whole bones were)
+    let bone_shells = match case.specimen.text("bone_support") {
+        Some("hollow") => mesh::BoneShells::Extended {
+            femoral_extent: case
+                .specimen
+                .number("femoral_shell_extent")
+                .unwrap_or(HIP_FEMORAL_SHELL_EXTENT_DEG.to_radians()),
+        },
+        _ => mesh::BoneShells::UnderCartilage,
+    };
     MeshRecipe {
         mesh: MeshParams {
             element_size: n("element_size", 1.5e-3) * MM,
             cartilage_layers: n("cartilage_layers", 3.0) as usize,
             bone_layers: n("bone_layers", 1.0) as usize,
             acetabular_layout: mesh::AcetabularLayout::Conforming,
+            bone_shells,
         },
     }
 }
@@ -1288,9 +1306,11 @@ pub enum BoneSupport {
     /// the femur, the acetabular shell's outer surface fixed (bone backed by
     /// stiff trabecular bone).
     Backed,
-    /// Hollow shells (trabecular bone omitted, as in Anderson 2010): each
-    /// held only along the rim of its meshed patch, through its thickness,
-    /// so it can bend under the contact.
+    /// Hollow shells (trabecular bone omitted, as in Anderson 2010): meshed
+    /// past the cartilage ([`mesh::BoneShells::Extended`]) and held only
+    /// along their far edges, through the thickness (femoral at the head–neck
+    /// junction, acetabular at the cup's rim), so they bend under the
+    /// contact.
     Hollow,
 }
 

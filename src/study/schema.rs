@@ -128,9 +128,11 @@ const HIP_FIELDS: &[FieldSpec] = &[
     opt("incongruity", Number(D::LENGTH)),
     // FE with deformable bone. backed: the cortical shells rest on their
     // support (inner femoral and outer acetabular surface held); hollow:
-    // trabecular bone omitted, as in Anderson 2010, each shell held only
-    // along the boundary of its meshed patch
+    // trabecular bone omitted, as in Anderson 2010: the shells are meshed
+    // past the cartilage (femoral down to `femoral_shell_extent` about the
+    // head axis, acetabular across fossa and notch) and held only there
     choice("bone_support", &["backed", "hollow"], "backed"),
+    opt("femoral_shell_extent", Number(D::ANGLE)),
     opt("femoral_cortical_thickness", Number(D::LENGTH)),
     opt("acetabular_cortical_thickness", Number(D::LENGTH)),
     opt("contact_polar", Number(D::ANGLE)),
