@@ -226,6 +226,95 @@ mod tests {
         assert_eq!(top_bone[4..], bottom_cart[..4]);
     }
 
+    /// A bone layer on every cell with cartilage on half of them: nodes only
+    /// where an active cell needs them, the cartilage's bottom level shared
+    /// with the bone's top, and the thickness checked only where cartilage is.
+    #[test]
+    fn masked_segment_fills_only_its_cells() {
+        // 4 × 1 strip of cells, cartilage on the first two
+        let q = QuadMesh2::annulus_sector(|_| 1.0, |_| 2.0, 0.0, 1.0, 1, 4).unwrap();
+        let chart = PlaneChart::new([0.0; 3], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]);
+        let part = |name: &str| Part {
+            name: name.into(),
+            kind: PartKind::Bone,
+            rigid: false,
+        };
+        let mut mesh = HexMesh::with_parts(vec![part("bone"), part("cartilage")]);
+        let s0 = |_: &Ray| 0.0;
+        let s1 = |_: &Ray| 1.0;
+        // cartilage thickness negative where y > 1.5 (only the far corner
+        // of the last cell): no error, no cartilage node is there
+        let s2 = |r: &Ray| 1.0 + (1.5 - r.param[1]);
+        let cells: Vec<bool> = (0..4).map(|c| c < 2).collect();
+        assert_eq!(cells.iter().filter(|&&c| c).count(), 2);
+        let e = extrude_masked(
+            &mut mesh,
+            &q,
+            &chart,
+            &[&s0, &s1, &s2],
+            &[
+                Segment { layers: 1, part: 0 },
+                Segment { layers: 2, part: 1 },
+            ],
+            &["bone", "cartilage"],
+            &[None, Some(cells.clone())],
+        )
+        .unwrap();
+        // bone: 10 nodes × 2 levels; cartilage: 6 nodes × 2 more levels
+        assert_eq!(mesh.nodes.len(), 2 * 10 + 2 * 6);
+        assert_eq!(mesh.elements.len(), 4 + 2 * 2);
+        assert_eq!(
+            e.layer_elements.iter().map(Vec::len).collect::<Vec<_>>(),
+            [4, 2, 2]
+        );
+        let absent = e.levels[3].iter().filter(|&&n| n == ABSENT).count();
+        assert_eq!(absent, 4);
+        assert!(
+            e.levels[1].iter().all(|&n| n != ABSENT),
+            "bone top is whole"
+        );
+        let mut used = vec![false; mesh.nodes.len()];
+        for el in &mesh.elements {
+            for &n in el {
+                used[n] = true;
+            }
+        }
+        assert!(used.iter().all(|&u| u));
+        check_quality(&mesh).unwrap();
+        // the same stack unmasked fails on the cartilage's negative thickness
+        let mut other = HexMesh::with_parts(vec![part("bone"), part("cartilage")]);
+        let err = extrude(
+            &mut other,
+            &q,
+            &chart,
+            &[&s0, &s1, &s2],
+            &[
+                Segment { layers: 1, part: 0 },
+                Segment { layers: 2, part: 1 },
+            ],
+            &["bone", "cartilage"],
+        )
+        .unwrap_err();
+        assert!(
+            matches!(err, MeshError::NonPositiveThickness { .. }),
+            "{err}"
+        );
+        // a mask of the wrong length is refused
+        let bad = extrude_masked(
+            &mut other,
+            &q,
+            &chart,
+            &[&s0, &s1, &s2],
+            &[
+                Segment { layers: 1, part: 0 },
+                Segment { layers: 2, part: 1 },
+            ],
+            &["bone", "cartilage"],
+            &[None, Some(vec![true; 3])],
+        );
+        assert!(bad.is_err());
+    }
+
     #[test]
     fn extrusion_errors() {
         let q = QuadMesh2::annulus_sector(|_| 1.0, |_| 2.0, 0.0, 1.0, 2, 2).unwrap();
