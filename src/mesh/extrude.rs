@@ -240,6 +240,12 @@ mod tests {
             rigid: false,
         };
         let mut mesh = HexMesh::with_parts(vec![part("bone"), part("cartilage")]);
+        let stack = || {
+            [
+                Segment { layers: 1, part: 0 },
+                Segment { layers: 2, part: 1 },
+            ]
+        };
         let s0 = |_: &Ray| 0.0;
         let s1 = |_: &Ray| 1.0;
         // cartilage thickness negative where y > 1.5 (only the far corner
@@ -252,10 +258,7 @@ mod tests {
             &q,
             &chart,
             &[&s0, &s1, &s2],
-            &[
-                Segment { layers: 1, part: 0 },
-                Segment { layers: 2, part: 1 },
-            ],
+            &stack(),
             &["bone", "cartilage"],
             &[None, Some(cells.clone())],
         )
@@ -288,10 +291,7 @@ mod tests {
             &q,
             &chart,
             &[&s0, &s1, &s2],
-            &[
-                Segment { layers: 1, part: 0 },
-                Segment { layers: 2, part: 1 },
-            ],
+            &stack(),
             &["bone", "cartilage"],
         )
         .unwrap_err();
@@ -305,10 +305,7 @@ mod tests {
             &q,
             &chart,
             &[&s0, &s1, &s2],
-            &[
-                Segment { layers: 1, part: 0 },
-                Segment { layers: 2, part: 1 },
-            ],
+            &stack(),
             &["bone", "cartilage"],
             &[None, Some(vec![true; 3])],
         );

@@ -356,6 +356,18 @@ pub fn femoral_quads(g: &HipGeometry, h: f64) -> Result<(QuadMesh2, SphereChart)
     Ok((QuadMesh2::disc_ogrid(rho, core, n, n_ring)?, chart))
 }
 
+/// The acetabular chart: rays from the joint centre, pole at the
+/// acetabular pole.
+fn acetabular_chart(g: &HipGeometry) -> SphereChart {
+    let f = &g.frame;
+    SphereChart {
+        centre: f.joint_centre,
+        pole: f.acetabular_pole,
+        e1: f.acetabular_e1,
+        e2: f.acetabular_e2,
+    }
+}
+
 /// Quad mesh of the acetabular lunate in the acetabular chart: an annular
 /// sector around the fossa, open at the notch (`Conforming`), or an O-grid
 /// disc to the rim with fossa and notch cells masked out (`MaskedDisc`).
@@ -364,13 +376,7 @@ pub fn acetabular_quads(
     h: f64,
     layout: AcetabularLayout,
 ) -> Result<(QuadMesh2, SphereChart), MeshError> {
-    let f = &g.frame;
-    let chart = SphereChart {
-        centre: f.joint_centre,
-        pole: f.acetabular_pole,
-        e1: f.acetabular_e1,
-        e2: f.acetabular_e2,
-    };
+    let chart = acetabular_chart(g);
     let l = g.lunate;
     let r = reference_radius(g)?;
     if layout == AcetabularLayout::MaskedDisc {
@@ -456,13 +462,7 @@ pub fn acetabular_shell_quads(
     h: f64,
 ) -> Result<(QuadMesh2, SphereChart, Vec<bool>), MeshError> {
     use std::f64::consts::PI;
-    let f = &g.frame;
-    let chart = SphereChart {
-        centre: f.joint_centre,
-        pole: f.acetabular_pole,
-        e1: f.acetabular_e1,
-        e2: f.acetabular_e2,
-    };
+    let chart = acetabular_chart(g);
     let l = g.lunate;
     let r = reference_radius(g)?;
     let (phi0, phi1) = l.azimuth_range();
