@@ -655,3 +655,25 @@ fn extended_shells_reach_past_the_cartilage() {
         }
     }
 }
+
+/// A notch narrower than half an azimuthal column still gets its own
+/// column in the extended acetabular shell: bone there, no cartilage (the
+/// ring's closing cell must not bridge the notch as cartilage).
+#[test]
+fn extended_acetabular_shell_keeps_a_narrow_notch_open() {
+    let g = synthesize(&HipParams {
+        notch_width_deg: 0.5,
+        ..HipParams::default()
+    })
+    .unwrap();
+    let (q, _, cartilage) = arthro::mesh::acetabular_shell_quads(&g, 3.0).unwrap();
+    let beyond_fossa = g.lunate.fossa + g.lunate.fossa_eccentricity.abs();
+    let outer_ring_bone_only = (0..q.quads.len())
+        .filter(|&c| {
+            let x = q.centroid(c);
+            x[0].hypot(x[1]) > beyond_fossa
+        })
+        .filter(|&c| !cartilage[c])
+        .count();
+    assert!(outer_ring_bone_only > 0, "the notch column is cartilage");
+}

@@ -477,7 +477,11 @@ pub fn acetabular_shell_quads(
     let n_ring = ((r * (psi_c - 1.2 * core) / h).ceil() as usize).max(1);
     let disc = QuadMesh2::disc_ogrid(psi_c, core, n, n_ring)?;
     let span = phi1 - phi0;
-    let n_l = ((n_total as f64 * span / (2.0 * PI)).round() as usize).clamp(2, n_total);
+    // a notch narrower than half a column still gets one (else the ring's
+    // closing cell would bridge it as cartilage)
+    let open = span < 2.0 * PI - 1e-12;
+    let n_l = ((n_total as f64 * span / (2.0 * PI)).round() as usize)
+        .clamp(2, n_total - usize::from(open));
     let n_notch = n_total - n_l;
     // azimuth of column t·n_total: uniform over the lunate, then the notch
     let phi_at = |t: f64| {
