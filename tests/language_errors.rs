@@ -84,6 +84,14 @@ const CASES: &[(&str, Mutation, &str)] = &[
         "error: missing unit: expected a pressure\n --> missing_unit.study:2:35\n  |\n2 | material cart = neo_hookean { G = 13.6, incompressible }\n  |                                   ^^^^ expected a unit: Pa, kPa, MPa, GPa\n  = hint: write for example `13.6 MPa`\n\n1 error in missing_unit.study\n",
     ),
     (
+        "femoral_shell_extent_inside_cartilage",
+        Mutation::Replace(
+            "body_weight = 836 N }",
+            "body_weight = 836 N, bone_support = hollow, femoral_shell_extent = 100 deg }",
+        ),
+        "error: `femoral_shell_extent` of `hip` is 100.0 deg\n --> femoral_shell_extent_inside_cartilage.study:4:107\n  |\n4 | specimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N, bone_support = hollow, femoral_shell_extent = 100 deg }\n  |                                                                                                           ^^^^^^^^^^^^^^^^^^^^ expected an angle between the femoral cartilage coverage (115.0 deg) and 180 deg\n  = hint: the hollow femoral shell runs from the cartilage down the head to the neck, e.g. `femoral_shell_extent = 140 deg`\n\n1 error in femoral_shell_extent_inside_cartilage.study\n",
+    ),
+    (
         "several_errors_at_once",
         Mutation::Append(
             "load run = walking { magnitude = -238 %BW, direction = (0, 0, 1) }\nmesh { cartilage_layers = 2.5 }\nsweep mesh.element_size = [1 mm, 1 mm]\n",

@@ -490,7 +490,7 @@ impl Checker {
         }
         fill_defaults(&mut params, kind.fields);
         if ok {
-            self.block_rules(kw, &name, kind.name, &params, block_at);
+            self.block_rules(kw, &name, kind.name, &params, &seen, block_at);
         }
         Some(Entity {
             name,
@@ -507,6 +507,7 @@ impl Checker {
         name: &str,
         kind: &str,
         p: &BTreeMap<String, Param>,
+        fields: &BTreeMap<&str, Span>,
         at: Span,
     ) {
         if kw == "material" && kind == "neo_hookean" {
@@ -523,6 +524,34 @@ impl Checker {
                             format!("given: {}", given.join(", "))
                         })
                         .hint("neo-Hookean needs a bulk response: a bulk modulus K, a Poisson ratio nu, or `incompressible`"),
+                );
+            }
+        }
+        if kw == "specimen"
+            && kind == "synthetic_hip"
+            && let Some(extent) = p.get("femoral_shell_extent").and_then(Param::number)
+        {
+            // the hollow femoral shell must reach past the cartilage cap and
+            // stop before the head's far pole
+            let coverage = p.get("femoral_coverage").and_then(Param::number).unwrap_or(
+                crate::geometry::hip::HipParams::default()
+                    .femoral_coverage_deg
+                    .to_radians(),
+            );
+            if !(extent > coverage && extent < std::f64::consts::PI) {
+                self.err(
+                    Diagnostic::new(
+                        format!(
+                            "`femoral_shell_extent` of `{name}` is {:.1} deg",
+                            extent.to_degrees()
+                        ),
+                        fields.get("femoral_shell_extent").copied().unwrap_or(at),
+                    )
+                    .expected(format!(
+                        "expected an angle between the femoral cartilage coverage ({:.1} deg) and 180 deg",
+                        coverage.to_degrees()
+                    ))
+                    .hint("the hollow femoral shell runs from the cartilage down the head to the neck, e.g. `femoral_shell_extent = 140 deg`"),
                 );
             }
         }
