@@ -87,6 +87,7 @@ fn run_ccx(model: &Model, timeout: Duration) -> Result<CcxResult, String> {
         initial_increment: 1.0,
         min_increment: 1e-5,
         max_increment: 1.0,
+        ..InpOptions::default()
     };
     write_inp_with(model, &opt, &mut f).map_err(|e| e.to_string())?;
     drop(f);

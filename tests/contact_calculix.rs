@@ -53,7 +53,8 @@ use std::time::Instant;
 use arthro::contact::export::{ContactInpOptions, InpContactPair, write_contact_inp};
 use arthro::contact::{ContactParameters, NodeToSegment};
 use arthro::fe::export::{
-    InpOptions, read_dat_contact_stress, read_dat_displacements, read_dat_total_force,
+    IncompressibleElement, InpOptions, read_dat_contact_stress, read_dat_displacements,
+    read_dat_total_force,
 };
 use arthro::fe::mesh::BoxMesh;
 use arthro::fe::{Contribution, Formulation, Material, Model, SolverSettings, solve_with};
@@ -142,9 +143,11 @@ fn run_ccx(
         }
     }
     let mut pressure = vec![0.0; n];
-    for (id, s) in read_dat_contact_stress(&dat).map_err(|e| e.to_string())? {
-        if (1..=n).contains(&id) {
-            pressure[id - 1] = s[0].max(0.0);
+    if !pairs.is_empty() {
+        for (id, s) in read_dat_contact_stress(&dat).map_err(|e| e.to_string())? {
+            if (1..=n).contains(&id) {
+                pressure[id - 1] = s[0].max(0.0);
+            }
         }
     }
     let reaction = match opt.reaction_sets.first() {
@@ -158,6 +161,15 @@ fn run_ccx(
         seconds,
         log_tail,
     })
+}
+
+/// `HIP_CCX_ELEMENT=C3D8I` writes the cartilage (mean-dilatation blocks) as
+/// incompatible-mode bricks; default C3D8.
+fn hip_ccx_element() -> IncompressibleElement {
+    match std::env::var("HIP_CCX_ELEMENT").as_deref() {
+        Ok("C3D8I") => IncompressibleElement::C3D8I,
+        _ => IncompressibleElement::C3D8,
+    }
 }
 
 /// Peak pressure and area Σ A_s over nodes with p > 1% of the peak.
@@ -281,6 +293,7 @@ fn spherical_cap_on_block_matches_calculix() {
             initial_increment: 0.1,
             min_increment: 1e-5,
             max_increment: 0.25,
+            ..InpOptions::default()
         },
         reaction_sets: vec![("PUSHED".into(), top.clone())],
     };
@@ -351,57 +364,119 @@ fn spherical_cap_on_block_matches_calculix() {
 
 /// Hip case `ssm/walking` of `studies/anderson2010_hip_coarse.study`
 /// (`HIP_CCX_STUDY` picks another study, e.g. the full-density one) in both
-/// codes, for the README's performance comparison (not a CI check).
+/// codes, for the README's performance and agreement record (the CI check
+/// is `hollow_hip_matches_calculix`).
 ///
-/// Reference: none (timing and agreement record). arthro: the runner's own
-/// `stages::compute_hip_fe` (augmented Lagrangian, smoothed normals,
-/// seating, per-node overclosure removal, grounding spring on the femur).
-/// ccx: the same mesh and model (`stages::hip_fe_model`: femur =
-/// `*RIGID BODY` on the femoral bone's inner nodes, REF NODE carrying the
-/// joint force as `*CLOAD`, rotation fixed on the ROT NODE; acetabular bone
-/// outer nodes fixed; acetabular cartilage as slave), the femur's nodes
-/// moved by arthro's seating translation (arthro applies it as a shift
-/// only its contact sees), node-to-surface LINEAR penalty with K =
-/// `HIP_CCX_PENALTY_FACTOR` (default 10) × arthro's ε (ccx has no
-/// augmented Lagrangian for node-to-surface; a stiffer K approximates
-/// arthro's converged contact), `ADJUST` = 1e-6 mm (penetrating slave
-/// nodes moved onto the master, as arthro's overclosure removal). Coupled
-/// neo-Hookean cartilage is written as ccx's uncoupled NEO HOOKE (see
-/// `fe::export`). Measured: wall time; arthro's measure (each acetabular
-/// face's mean nodal pressure; peak, mean and area over faces above
-/// 0.1 MPa) from ccx's nodal contact stress; the nodal peak; the total
-/// reaction on the acetabular support. `ARTHRO_KEEP_INP=path` keeps the
-/// deck.
+/// arthro: the runner's own `stages::solve_hip_fe` (augmented Lagrangian,
+/// smoothed normals, seating, per-node overclosure removal, grounding
+/// spring on the femur). ccx: the same mesh and model
+/// (`stages::hip_fe_model`: femur = `*RIGID BODY` on the held femoral
+/// nodes, REF NODE carrying the joint force as `*CLOAD`, rotation fixed on
+/// the ROT NODE; the acetabular bone's held nodes fixed; acetabular
+/// cartilage as slave), the femur's nodes moved by arthro's seating
+/// translation (arthro applies it as a shift only its contact sees),
+/// node-to-surface LINEAR penalty with K = `HIP_CCX_PENALTY_FACTOR`
+/// (default 10) × arthro's ε (ccx has no augmented Lagrangian for
+/// node-to-surface; a stiffer K approximates arthro's converged contact),
+/// `ADJUST` = 1e-6 mm. Measured: wall times; arthro's measure (each
+/// acetabular face's mean nodal pressure; peak, mean and area over faces
+/// above 0.1 MPa) from ccx's nodal contact stress; the nodal peak; the
+/// support reaction; displacement differences (all nodes, bone, femur
+/// travel). `ARTHRO_KEEP_INP=path` keeps the deck.
 ///
-/// Recorded 2026-12-18 (ccx 2.20, 1 thread; arthro 2 threads; coarse:
-/// 5,100 nodes, 3,564 C3D8, 11,478 equations): arthro 5.2–5.3 s (25
-/// Newton iterations), peak 4.773 MPa, area 1231.3 mm², contact force
-/// 1989.68 N. ccx converges with K = ε, 10 ε and 100 ε in 13.8 / 12.7 /
-/// 12.4 s, support reaction 1989.68 N each; peak 3.76 / 4.16 / 4.41 MPa
-/// (nodal 3.86 / 4.71 / 5.28), area 1221 / 1163 / 1172 mm²: the peak
-/// approaches arthro's as K grows but is still 8 % lower at 100 ε (not
-/// explained yet: element formulation — ccx's fully integrated C3D8
-/// against arthro's mean dilatation — and facet against smoothed normals
-/// are the candidates). Without the seating (before 2026-12-18) ccx
-/// started from a 0.4 mm joint space with a free femur and diverged in
-/// its first increment; with the femoral cartilage as slave it had
-/// cycled at load factor 0.68 (K = ε) or 0.14 (K = 10 ε). Full density
-/// (`HIP_CCX_STUDY=studies/anderson2010_hip.study`): arthro 242.8 s (30
-/// Newton iterations, peak 4.643 MPa, area 1212.2 mm²); ccx (K = 10 ε)
-/// stops at once with "nonpositive jacobian determinant in element
-/// 25957" (4.4 s), not investigated yet.
+/// Cartilage: `HIP_CCX_CARTILAGE_NU=ν` (compressible, displacement hex in
+/// both), `HIP_CCX_CARTILAGE_DISPLACEMENT=1` (the study's material on
+/// arthro's displacement hex, i.e. ccx's C3D8 discretisation), otherwise
+/// the study's (arthro's mean-dilatation hex; ccx C3D8, or C3D8I with
+/// `HIP_CCX_ELEMENT=C3D8I`).
+///
+/// Recorded 2026-12-18, hollow shells (ccx 2.20, 1 thread, arthro 2
+/// threads): study cartilage, ccx C3D8, K = 10 ε: arthro 3.213 MPa,
+/// 1563.1 mm²; ccx 5.723 MPa, 1354.6 mm² (locking). The same with arthro
+/// on the displacement hex: arthro 6.081 MPa, 1288.7 mm² — ccx at 10 ε
+/// −5.9 % / +5.1 %, at 100 ε (earlier run) 6.011 MPa / 1288.4 mm²
+/// (−1.2 % / −0.02 %). ccx C3D8I, K = 10 ε: 3.337 MPa (+3.9 %), 1516.9 mm²
+/// (−3.0 %), 66 s (K = 100 ε stops at load factor 0.92). ν = 0.45:
+/// +2.6 % / −0.04 %; ν = 0.3: +3.3 % / −0.8 % (K = 100 ε stops at 0.47).
+/// Backed shells (earlier record): ccx C3D8 peak 3.76 / 4.16 / 4.41 / 4.94
+/// MPa at K = ε / 10 ε / 100 ε / 1000 ε against arthro's 4.77. Full
+/// density backed: ccx stopped at once with "nonpositive jacobian
+/// determinant in element 25957" (not investigated).
 #[test]
 #[ignore = "slow: hip case in arthro and CalculiX (performance record)"]
 fn coarse_hip_ssm_walking_in_calculix() {
-    use arthro::contact::{Augmentation, Surface};
-    use arthro::runner::stages;
     if !ccx_available() {
         return;
     }
-    let study_file = std::env::var("HIP_CCX_STUDY")
-        .unwrap_or_else(|_| "studies/anderson2010_hip_coarse.study".into());
+    let cartilage = match (
+        std::env::var("HIP_CCX_CARTILAGE_NU")
+            .ok()
+            .and_then(|v| v.parse::<f64>().ok()),
+        std::env::var_os("HIP_CCX_CARTILAGE_DISPLACEMENT"),
+    ) {
+        (Some(nu), _) => HipCartilage::Compressible(nu),
+        (None, Some(_)) => HipCartilage::StudyOnDisplacementHex,
+        (None, None) => HipCartilage::Study,
+    };
+    let cfg = HipCcx {
+        study: std::env::var("HIP_CCX_STUDY")
+            .unwrap_or_else(|_| "studies/anderson2010_hip_coarse.study".into()),
+        cartilage,
+        penalty_factor: std::env::var("HIP_CCX_PENALTY_FACTOR")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(10.0),
+        element: hip_ccx_element(),
+        keep: std::env::var_os("ARTHRO_KEEP_INP").map(std::path::PathBuf::from),
+    };
+    let _ = hip_against_ccx(&cfg);
+}
+
+/// Cartilage of the hip cross-check.
+#[derive(Debug, Clone, Copy)]
+enum HipCartilage {
+    /// The study's (incompressible, mean-dilatation hex in arthro).
+    Study,
+    /// The study's material on arthro's plain displacement hex: the same
+    /// discretisation as ccx's C3D8, volumetric locking included.
+    StudyOnDisplacementHex,
+    /// Compressible with Poisson ratio ν, the study's shear modulus, plain
+    /// displacement hex in both codes.
+    Compressible(f64),
+}
+
+/// One hip cross-check run.
+struct HipCcx {
+    study: String,
+    cartilage: HipCartilage,
+    penalty_factor: f64,
+    element: IncompressibleElement,
+    keep: Option<std::path::PathBuf>,
+}
+
+/// Both codes' answers (MPa, mm², N, mm).
+#[derive(Debug)]
+struct HipCcxResult {
+    arthro_peak: f64,
+    arthro_area: f64,
+    arthro_force: f64,
+    ccx_peak: f64,
+    ccx_area: f64,
+    ccx_reaction: f64,
+    travel_arthro: [f64; 3],
+    travel_ccx: [f64; 3],
+    bone_max_u: f64,
+    bone_max_du: f64,
+}
+
+/// Solves the study's ssm/walking case in arthro (the runner's seating,
+/// contact and measures) and in ccx (the same model, femur moved by
+/// arthro's seating); prints both. `None` when either does not finish.
+fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
+    use arthro::contact::{Augmentation, Surface};
+    use arthro::runner::stages;
     let src =
-        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(study_file))
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(&cfg.study))
             .unwrap();
     let study = arthro::study::check_source(&src).unwrap();
     let case = arthro::study::expand(&study)
@@ -410,7 +485,29 @@ fn coarse_hip_ssm_walking_in_calculix() {
         .unwrap();
     let up = stages::hip_mesh_payload(&case).unwrap();
     let recipe = stages::hip_fe_recipe(&case).unwrap();
-    let (model, slave, master) = stages::hip_fe_model(&up.mesh, &recipe).unwrap();
+    let (mut model, slave, master) = stages::hip_fe_model(&up.mesh, &recipe).unwrap();
+    for b in model
+        .blocks
+        .iter_mut()
+        .filter(|b| b.name.ends_with("cartilage"))
+    {
+        match cfg.cartilage {
+            HipCartilage::Study => {}
+            HipCartilage::StudyOnDisplacementHex => b.formulation = Formulation::Displacement,
+            HipCartilage::Compressible(nu) => {
+                let g = match b.material {
+                    Material::NeoHookeanUncoupled { shear_modulus, .. } => shear_modulus,
+                    ref other => panic!("unexpected cartilage material {other:?}"),
+                };
+                b.material = neo_hooke(2.0 * g * (1.0 + nu), nu);
+                b.formulation = Formulation::Displacement;
+            }
+        }
+    }
+    println!(
+        "cartilage: {:?}; ccx element for mean-dilatation blocks: {:?}",
+        cfg.cartilage, cfg.element
+    );
     let params = ContactParameters {
         augmentation: Some(Augmentation {
             gap_tolerance: recipe.hip_fe.gap_tolerance.max(1e-6),
@@ -434,32 +531,36 @@ fn coarse_hip_ssm_walking_in_calculix() {
     // arthro, exactly as the runner does it
     let quiet = |_: &str| {};
     let t0 = Instant::now();
-    let arthro = stages::compute_hip_fe(&up, &recipe, &quiet);
+    let arthro = stages::solve_hip_fe(&up.mesh, &model, &slave, &master, &recipe, &quiet);
     let t_arthro = t0.elapsed().as_secs_f64();
-    match &arthro {
-        Ok(p) => println!(
-            "arthro: {t_arthro:.1} s, peak {:.3} MPa (acetabular faces), area {:.1} mm², contact force {:.2} N, {} Newton iterations",
-            p.metrics["peak_pressure"] * 1e-6,
-            p.metrics["contact_area"] * 1e6,
-            p.metrics["contact_force"],
-            p.metrics["newton_iterations"]
-        ),
-        Err(e) => println!("arthro: failed after {t_arthro:.1} s: {e}"),
-    }
+    let arthro = match arthro {
+        Ok(p) => p,
+        Err(e) => {
+            println!("arthro: failed after {t_arthro:.1} s: {e}");
+            return None;
+        }
+    };
+    let a = &arthro.metrics;
+    println!(
+        "arthro: {t_arthro:.1} s, peak {:.3} MPa (acetabular faces), area {:.1} mm², contact force {:.2} N, {} Newton iterations, largest penetration {:.2e} mm",
+        a["peak_pressure"] * 1e-6,
+        a["contact_area"] * 1e6,
+        a["contact_force"],
+        a["newton_iterations"],
+        arthro.summary["max_penetration_mm"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
+    );
+    let payload: serde_json::Value = serde_json::from_slice(&arthro.payload).unwrap();
+    let u_arthro: Vec<[f64; 3]> =
+        serde_json::from_value(payload["displacements_mm"].clone()).unwrap();
 
-    // ccx
-    let factor: f64 = std::env::var("HIP_CCX_PENALTY_FACTOR")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(10.0);
     // arthro seats the femur by a rigid shift that only its contact sees;
     // ccx gets it as a rigid move of the femur's nodes (strain-free), and
     // its ADJUST then moves what still overlaps onto the master, as
-    // arthro's per-node overclosure removal does.
-    let seat: [f64; 3] = match &arthro {
-        Ok(p) => [0, 1, 2].map(|k| p.summary["femur_seating_mm"][k].as_f64().unwrap()),
-        Err(_) => return,
-    };
+    // arthro's per-node overclosure removal does. Displacements stay
+    // comparable: both are measured from each code's own reference nodes.
+    let seat: [f64; 3] = [0, 1, 2].map(|k| arthro.summary["femur_seating_mm"][k].as_f64().unwrap());
     let mut seated = model.clone();
     let mut femoral = BTreeSet::new();
     for b in seated
@@ -478,6 +579,7 @@ fn coarse_hip_ssm_walking_in_calculix() {
         moved(&mut seated.nodes[n]);
     }
     moved(&mut seated.rigid_bodies[0].reference_point);
+    let factor = cfg.penalty_factor;
     let mut ip = InpContactPair::from_contact(&seated, &pair, &slave, &master);
     ip.penalty *= factor;
     ip.tension *= factor;
@@ -494,39 +596,365 @@ fn coarse_hip_ssm_walking_in_calculix() {
             initial_increment: 0.05,
             min_increment: 1e-6,
             max_increment: 0.25,
+            mean_dilatation_element: cfg.element,
         },
         reaction_sets: vec![("SUPPORT".into(), support)],
     };
-    let keep = std::env::var_os("ARTHRO_KEEP_INP").map(std::path::PathBuf::from);
-    match run_ccx(&seated, &[ip], &opt, keep.as_deref()) {
-        Ok(cc) => {
-            let s = Surface::from_faces(&seated, &slave).unwrap();
-            let x = arthro::contact::current_positions(&seated.nodes, &cc.u);
-            let nodal_peak = s
-                .nodes
-                .iter()
-                .map(|&n| cc.pressure[n])
-                .fold(0.0f64, f64::max);
-            // arthro's measure from ccx's nodal stress, over the faces above
-            // the threshold
-            let thr = recipe.hip_fe.threshold;
-            let (mut peak, mut area, mut load) = (0.0f64, 0.0, 0.0);
-            let faces = &up.mesh.face_sets["acetabular_articular"];
-            for (_, p, a) in stages::face_mean_pressures(&up.mesh, faces, &cc.pressure, &x) {
-                peak = peak.max(p);
-                if p > thr {
-                    area += a;
-                    load += p * a;
+    let cc = match run_ccx(&seated, &[ip], &opt, cfg.keep.as_deref()) {
+        Ok(cc) => cc,
+        Err(e) => {
+            println!("ccx did not finish: {e}");
+            return None;
+        }
+    };
+    let s = Surface::from_faces(&seated, &slave).unwrap();
+    let x = arthro::contact::current_positions(&seated.nodes, &cc.u);
+    let nodal_peak = s
+        .nodes
+        .iter()
+        .map(|&n| cc.pressure[n])
+        .fold(0.0f64, f64::max);
+    // arthro's measure from ccx's nodal stress, over the faces above the
+    // threshold
+    let thr = recipe.hip_fe.threshold;
+    let (mut peak, mut area, mut load) = (0.0f64, 0.0, 0.0);
+    let faces = &up.mesh.face_sets["acetabular_articular"];
+    for (_, p, a) in stages::face_mean_pressures(&up.mesh, faces, &cc.pressure, &x) {
+        peak = peak.max(p);
+        if p > thr {
+            area += a;
+            load += p * a;
+        }
+    }
+    let f = cc.reaction;
+    let reaction = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+    let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let max_u = cc.u.iter().map(norm).fold(0.0f64, f64::max);
+    let max_du = u_arthro
+        .iter()
+        .zip(&cc.u)
+        .map(|(a, c)| norm(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]))
+        .fold(0.0f64, f64::max);
+    // where the difference sits: the femur's rigid travel (mean over its
+    // rim nodes) and the pelvis side
+    let rim = &model.rigid_bodies[0].tied_nodes;
+    let mean = |u: &[[f64; 3]]| {
+        let mut m = [0.0; 3];
+        for &n in rim {
+            for k in 0..3 {
+                m[k] += u[n][k] / rim.len().max(1) as f64;
+            }
+        }
+        m
+    };
+    let (ta, tc) = (mean(&u_arthro), mean(&cc.u));
+    let off_surface_du = u_arthro
+        .iter()
+        .zip(&cc.u)
+        .enumerate()
+        .filter(|(n, _)| !s.nodes.contains(n))
+        .map(|(_, (a, c))| norm(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]))
+        .fold(0.0f64, f64::max);
+    let over: Vec<usize> = (0..cc.u.len())
+        .filter(|&n| {
+            let (a, c) = (u_arthro[n], cc.u[n]);
+            norm(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]) > 0.02 * max_u
+        })
+        .collect();
+    println!(
+        "max |Δu| off the slave surface {off_surface_du:.5} mm; {} nodes above 2 % of max |u| ({} of them slave nodes)",
+        over.len(),
+        over.iter().filter(|n| s.nodes.contains(n)).count()
+    );
+    // bone nodes not shared with cartilage: the shells' deflection
+    let mut cartilage_nodes = BTreeSet::new();
+    for b in model
+        .blocks
+        .iter()
+        .filter(|b| b.name.ends_with("cartilage"))
+    {
+        cartilage_nodes.extend(b.elements.iter().flatten().copied());
+    }
+    let (mut bone_u, mut bone_du) = (0.0f64, 0.0f64);
+    for b in model.blocks.iter().filter(|b| b.name.ends_with("bone")) {
+        for &n in b.elements.iter().flatten() {
+            if !cartilage_nodes.contains(&n) {
+                let (a, c) = (u_arthro[n], cc.u[n]);
+                bone_u = bone_u.max(norm(&c));
+                bone_du = bone_du.max(norm(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]));
+            }
+        }
+    }
+    println!(
+        "bone nodes off the cartilage: max |u| {bone_u:.5} mm, max |Δu| {bone_du:.6} mm ({:.3} %)",
+        100.0 * bone_du / bone_u
+    );
+    let (mut pelvis_du, mut worst) = (0.0f64, 0);
+    for (n, (a, c)) in u_arthro.iter().zip(&cc.u).enumerate() {
+        let d = norm(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]);
+        if !femoral.contains(&n) && d > pelvis_du {
+            (pelvis_du, worst) = (d, n);
+        }
+    }
+    println!(
+        "femur travel: arthro {ta:.5?} mm, ccx {tc:.5?} mm; pelvis side max |Δu| {pelvis_du:.5} mm at node {worst} {:.3?} (slave node: {}; arthro {:.5?}, ccx {:.5?})",
+        model.nodes[worst],
+        s.nodes.contains(&worst),
+        u_arthro[worst],
+        cc.u[worst]
+    );
+    println!(
+        "ccx (K = {factor} ε, femur seated by {seat:?} mm): {:.1} s, peak {peak:.3} MPa (acetabular faces; nodal {nodal_peak:.3}), mean {:.3} MPa, area {area:.1} mm², support reaction {reaction:.2} N; max |u| {max_u:.4} mm, max |Δu| {max_du:.5} mm ({:.3} % of max |u|)",
+        cc.seconds,
+        load / area.max(1e-300),
+        100.0 * max_du / max_u
+    );
+    Some(HipCcxResult {
+        arthro_peak: a["peak_pressure"] * 1e-6,
+        arthro_area: a["contact_area"] * 1e6,
+        arthro_force: a["contact_force"],
+        ccx_peak: peak,
+        ccx_area: area,
+        ccx_reaction: reaction,
+        travel_arthro: ta,
+        travel_ccx: tc,
+        bone_max_u: bone_u,
+        bone_max_du: bone_du,
+    })
+}
+
+/// The bundled hollow hip against CalculiX (coarse ssm/walking, the same
+/// mesh, supports, rigid femur, seating and contact pair; ccx's penalty
+/// K = 10 ε, arthro's augmented Lagrangian to the study's gap tolerance).
+///
+/// 1. *Same discretisation*: compressible cartilage (ν = 0.45, the
+///    study's G) on the plain displacement hex in both codes. Tolerances:
+///    peak and area within 5 % (the issue's; ccx's penalty at 10 ε leaves
+///    a few per cent, see the record test), support reaction = applied
+///    force within 0.1 %; displacements of the bone (nodes off the
+///    cartilage) within 2 % of the largest, the femur's travel within 2 %.
+///    The cartilage's own nodes are not held to 2 %: its surface nodes
+///    slide tangentially by up to 13 % of the largest |u| differently
+///    (0.03 mm; 6 % off the surface). The likely cause (not isolated):
+///    arthro's contact force acts along smoothed normals, ccx's along
+///    facet normals, ~3° apart on this 2.5 mm mesh of a 26 mm sphere, and
+///    the tangential 5 % of 3.7 MPa shears the 1.3 mm layer by ~0.02 mm
+///    (the spherical-cap test, facet normals in both, agrees to 0.015 %).
+/// 2. *The study's incompressible cartilage*: arthro's mean-dilatation hex
+///    against ccx's incompatible-mode C3D8I (ccx has no mean-dilatation or
+///    hybrid hex8; its fully integrated C3D8 locks volumetrically here,
+///    and arthro's own displacement hex reproduces ccx's C3D8 answer — see
+///    `docs/hip-fe-contact.md` item 12). Peak and area within 5 %;
+///    displacements are not compared (two different elements).
+///
+/// Measured 2026-12-18 (ccx 2.20, 1 thread): (1) arthro 3.629 MPa,
+/// 1684.2 mm²; ccx 3.725 MPa (+2.6 %), 1683.5 mm² (−0.04 %), 61 s;
+/// bone displacements 0.90 %, femur travel 0.36 %;
+/// (2) arthro 3.213 MPa, 1563.1 mm²; ccx 3.337 MPa (+3.9 %), 1516.9 mm²
+/// (−3.0 %), 66 s.
+#[test]
+fn hollow_hip_matches_calculix() {
+    if !ccx_available() {
+        return;
+    }
+    let rel = |a: f64, b: f64| (a - b).abs() / b;
+    let same = hip_against_ccx(&HipCcx {
+        study: "studies/anderson2010_hip_coarse.study".into(),
+        cartilage: HipCartilage::Compressible(0.45),
+        penalty_factor: 10.0,
+        element: IncompressibleElement::C3D8,
+        keep: None,
+    })
+    .expect("both codes solve the compressible hip");
+    assert!(rel(same.ccx_peak, same.arthro_peak) < 0.05, "{same:?}");
+    assert!(rel(same.ccx_area, same.arthro_area) < 0.05, "{same:?}");
+    assert!(rel(same.ccx_reaction, same.arthro_force) < 1e-3, "{same:?}");
+    // the shells and the femur's travel; the cartilage surface's tangential
+    // displacements differ more (doc comment)
+    assert!(same.bone_max_du < 0.02 * same.bone_max_u, "{same:?}");
+    let d = [0, 1, 2].map(|k| same.travel_arthro[k] - same.travel_ccx[k]);
+    let t = same.travel_ccx;
+    assert!(
+        (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+            < 0.02 * (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt(),
+        "{same:?}"
+    );
+    let study = hip_against_ccx(&HipCcx {
+        study: "studies/anderson2010_hip_coarse.study".into(),
+        cartilage: HipCartilage::Study,
+        penalty_factor: 10.0,
+        element: IncompressibleElement::C3D8I,
+        keep: None,
+    })
+    .expect("both codes solve the bundled hip");
+    assert!(rel(study.ccx_peak, study.arthro_peak) < 0.05, "{study:?}");
+    assert!(rel(study.ccx_area, study.arthro_area) < 0.05, "{study:?}");
+    assert!(
+        rel(study.ccx_reaction, study.arthro_force) < 1e-3,
+        "{study:?}"
+    );
+}
+
+/// The hollow hip's bone and supports alone against CalculiX: the coarse
+/// SSM model without contact, the femur held, a uniform follower pressure
+/// of 1.5 MPa on the articular faces within 35° of the joint-force line
+/// (acetabular, then femoral), the cartilage made compressible (the
+/// study's G = 13.6 MPa with ν = 0.3, plain displacement hex in both
+/// codes), so that both solve the same discrete problem: the hollow shells
+/// (fully integrated hex8, St Venant–Kirchhoff), held rims, rigid tie.
+/// Tolerance: displacements within 0.1 % of the largest (the codes differ
+/// only in Newton's stopping point). Measured 2026-12-18: agreement to
+/// 1e-7 mm on max |u| = 0.092 mm (acetabular) and 0.138 mm (femoral).
+///
+/// Diagnostics (no assertion): `HIP_CCX_REAL_CARTILAGE=1` keeps the
+/// study's incompressible cartilage (arthro: mean dilatation; ccx: C3D8,
+/// or C3D8I with `HIP_CCX_ELEMENT=C3D8I`), `HIP_CCX_CARTILAGE_DISPLACEMENT=1`
+/// puts arthro's cartilage on the displacement hex. Measured: C3D8 max |u|
+/// 0.049 / 0.102 mm and C3D8I 0.056 / 0.108 mm against arthro's 0.069 /
+/// 0.112 mm — ccx's bricks lock on the incompressible layer.
+#[test]
+fn hollow_hip_bone_under_pressure_in_calculix() {
+    use arthro::fe::{FacePressure, PressureKind};
+    use arthro::runner::stages;
+    if !ccx_available() {
+        return;
+    }
+    let study_file = std::env::var("HIP_CCX_STUDY")
+        .unwrap_or_else(|_| "studies/anderson2010_hip_coarse.study".into());
+    let src =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(study_file))
+            .unwrap();
+    let study = arthro::study::check_source(&src).unwrap();
+    let case = arthro::study::expand(&study)
+        .into_iter()
+        .find(|c| c.name == "ssm/walking")
+        .unwrap();
+    let up = stages::hip_mesh_payload(&case).unwrap();
+    let recipe = stages::hip_fe_recipe(&case).unwrap();
+    let (base, acetabular, femoral) = stages::hip_fe_model(&up.mesh, &recipe).unwrap();
+    // the compressible stand-in for the cartilage: E = 2 G (1 + ν), ν = 0.3
+    let f = recipe.force;
+    let fl = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+    let dir = [f[0] / fl, f[1] / fl, f[2] / fl];
+    for side in ["acetabular", "femoral"] {
+        let mut m = base.clone();
+        let keep_cartilage = std::env::var_os("HIP_CCX_REAL_CARTILAGE").is_some();
+        let diagnostic =
+            keep_cartilage || std::env::var_os("HIP_CCX_CARTILAGE_DISPLACEMENT").is_some();
+        if std::env::var_os("HIP_CCX_CARTILAGE_DISPLACEMENT").is_some() {
+            for b in m
+                .blocks
+                .iter_mut()
+                .filter(|b| b.name.ends_with("cartilage"))
+            {
+                b.formulation = Formulation::Displacement;
+            }
+        }
+        for b in m
+            .blocks
+            .iter_mut()
+            .filter(|b| !keep_cartilage && b.name.ends_with("cartilage"))
+        {
+            b.material = neo_hooke(2.0 * 13.6 * 1.3, 0.3);
+            b.formulation = Formulation::Displacement;
+        }
+        let femur = &mut m.rigid_bodies[0];
+        femur.force = [0.0; 3];
+        femur.translation = [Some(0.0); 3];
+        let faces = if side == "acetabular" {
+            &acetabular
+        } else {
+            &femoral
+        };
+        // faces whose centroid lies within 35° of the joint-force line
+        let mut area = 0.0;
+        for &(b, e, face) in faces {
+            let conn = m.blocks[b].elements[e];
+            let fnodes = arthro::fe::element::HEX8_FACES[face];
+            let mut c = [0.0; 3];
+            for &k in &fnodes {
+                for (cd, xd) in c.iter_mut().zip(m.nodes[conn[k]]) {
+                    *cd += 0.25 * xd;
                 }
             }
-            let f = cc.reaction;
-            println!(
-                "ccx (K = {factor} ε, femur seated by {seat:?} mm): {:.1} s, peak {peak:.3} MPa (acetabular faces; nodal {nodal_peak:.3}), mean {:.3} MPa, area {area:.1} mm², support reaction {:.2} N",
-                cc.seconds,
-                load / area.max(1e-300),
-                (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt()
-            );
+            let cl = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+            let cosang = (c[0] * dir[0] + c[1] * dir[1] + c[2] * dir[2]) / cl;
+            if cosang.abs() > 35f64.to_radians().cos() {
+                let p = |i: usize| m.nodes[conn[fnodes[i]]];
+                let (a, bb, cc, d) = (p(0), p(1), p(2), p(3));
+                let u = [cc[0] - a[0], cc[1] - a[1], cc[2] - a[2]];
+                let v = [d[0] - bb[0], d[1] - bb[1], d[2] - bb[2]];
+                let n = [
+                    u[1] * v[2] - u[2] * v[1],
+                    u[2] * v[0] - u[0] * v[2],
+                    u[0] * v[1] - u[1] * v[0],
+                ];
+                area += 0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+                m.pressures.push(FacePressure {
+                    block: b,
+                    element: e,
+                    face,
+                    pressure: 1.5,
+                    kind: PressureKind::Follower,
+                });
+            }
         }
-        Err(e) => println!("ccx did not finish: {e}"),
+        let settings = SolverSettings {
+            initial_step: 0.25,
+            ..Default::default()
+        };
+        let t0 = Instant::now();
+        let sol = solve_with(&m, &settings, &[], None).unwrap_or_else(|e| panic!("arthro: {e}"));
+        let t_a = t0.elapsed().as_secs_f64();
+        let support: Vec<usize> = m
+            .prescribed
+            .iter()
+            .map(|p| p.node)
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        let opt = ContactInpOptions {
+            step: InpOptions {
+                initial_increment: 0.25,
+                min_increment: 1e-6,
+                max_increment: 0.25,
+                mean_dilatation_element: hip_ccx_element(),
+            },
+            reaction_sets: vec![("SUPPORT".into(), support)],
+        };
+        let cc = run_ccx(&m, &[], &opt, None).unwrap_or_else(|e| panic!("{e}"));
+        let mut umax = 0.0f64;
+        let mut dmax = 0.0f64;
+        let mut worst = 0;
+        let mut amax = 0.0f64;
+        for (i, (a, c)) in sol.displacements.iter().zip(&cc.u).enumerate() {
+            let nc = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+            let na = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+            umax = umax.max(nc);
+            amax = amax.max(na);
+            let d = ((a[0] - c[0]).powi(2) + (a[1] - c[1]).powi(2) + (a[2] - c[2]).powi(2)).sqrt();
+            if d > dmax {
+                dmax = d;
+                worst = i;
+            }
+        }
+        let fr = cc.reaction;
+        println!(
+            "{side}: {} faces, {area:.1} mm², {:.1} N; arthro {t_a:.1} s max|u| {amax:.5} mm; ccx {:.1} s max|u| {umax:.5} mm, support reaction {:.2} N; max|Δu| {dmax:.5} mm at node {worst} {:?} (arthro {:?}, ccx {:?})",
+            m.pressures.len(),
+            1.5 * area,
+            cc.seconds,
+            (fr[0] * fr[0] + fr[1] * fr[1] + fr[2] * fr[2]).sqrt(),
+            m.nodes[worst],
+            sol.displacements[worst],
+            cc.u[worst]
+        );
+        if !diagnostic {
+            assert!(
+                dmax < 1e-3 * umax,
+                "{side}: max |Δu| {dmax} mm of {umax} mm"
+            );
+            assert!(umax > 0.01, "{side}: the pressure moves the bone");
+        }
     }
 }

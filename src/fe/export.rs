@@ -4,11 +4,12 @@
 //! Element type: `C3D8` for `Formulation::Displacement` blocks — CalculiX's
 //! C3D8 is the same fully integrated 2×2×2 trilinear brick, so both codes
 //! solve the same discrete problem. `Formulation::MeanDilatation` blocks are
-//! also written as `C3D8` (CalculiX has no hybrid C3D8H brick; C3D8R would
-//! need hourglass control and differs more), with a comment flagging the
-//! formulation difference: results then agree only up to the volumetric
-//! locking of C3D8, so nearly incompressible cross-checks need fine meshes
-//! or C3D20R on the CalculiX side.
+//! written as `C3D8` by default (CalculiX has no hybrid C3D8H brick; C3D8R
+//! would need hourglass control and differs more), with a comment flagging
+//! the formulation difference: results then agree only up to the volumetric
+//! locking of C3D8, so nearly incompressible cross-checks need fine meshes,
+//! `C3D8I` ([`IncompressibleElement::C3D8I`], incompatible modes, same nodes
+//! and faces) or C3D20R on the CalculiX side.
 //!
 //! Materials: `NeoHookeanUncoupled` → `*HYPERELASTIC, NEO HOOKE` with
 //! C10 = G/2, D1 = 2/K (identical energy); `StVenantKirchhoff` → `*ELASTIC`
@@ -54,6 +55,21 @@ pub struct InpOptions {
     pub min_increment: f64,
     /// Maximum increment.
     pub max_increment: f64,
+    /// CalculiX element written for arthro's mean-dilatation blocks.
+    pub mean_dilatation_element: IncompressibleElement,
+}
+
+/// The CalculiX brick that stands in for arthro's Q1/P0 mean-dilatation hex
+/// (CalculiX has no hybrid or mean-dilatation C3D8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum IncompressibleElement {
+    /// Fully integrated C3D8: the same trilinear brick, but it locks
+    /// volumetrically on nearly incompressible material.
+    #[default]
+    C3D8,
+    /// C3D8I, incompatible modes: relieves the locking (bending and
+    /// near-incompressibility) with the same nodes and faces.
+    C3D8I,
 }
 
 impl Default for InpOptions {
@@ -62,6 +78,7 @@ impl Default for InpOptions {
             initial_increment: 0.1,
             min_increment: 1e-5,
             max_increment: 0.25,
+            mean_dilatation_element: IncompressibleElement::C3D8,
         }
     }
 }
@@ -146,11 +163,16 @@ pub(crate) fn write_inp_sections(
     let mut first_id = Vec::new();
     for (bi, blk) in model.blocks.iter().enumerate() {
         first_id.push(eid);
-        writeln!(out, "*ELEMENT, TYPE=C3D8, ELSET=B{bi}").map_err(io)?;
-        if blk.formulation == super::model::Formulation::MeanDilatation {
+        let mean_dilatation = blk.formulation == super::model::Formulation::MeanDilatation;
+        let kind = match opt.mean_dilatation_element {
+            IncompressibleElement::C3D8I if mean_dilatation => "C3D8I",
+            _ => "C3D8",
+        };
+        writeln!(out, "*ELEMENT, TYPE={kind}, ELSET=B{bi}").map_err(io)?;
+        if mean_dilatation {
             writeln!(
                 out,
-                "** block {bi} uses mean dilatation in arthro; C3D8 here is fully integrated"
+                "** block {bi} uses mean dilatation in arthro; {kind} stands in for it"
             )
             .map_err(io)?;
         }

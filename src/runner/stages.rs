@@ -1507,9 +1507,23 @@ pub fn compute_hip_fe(
     r: &HipFeRecipe,
     progress: &super::Progress<'_>,
 ) -> Result<Product, StageError> {
+    let (model, slave, master) = hip_fe_model(&up.mesh, r)?;
+    solve_hip_fe(&up.mesh, &model, &slave, &master, r, progress)
+}
+
+/// The hip contact solve and its measures on a model already built from
+/// `hex` (what [`compute_hip_fe`] does after [`hip_fe_model`]). Public so
+/// that a cross-check can change the model — e.g. the cartilage's element
+/// formulation — and keep the seating, contact and measures of the runner.
+pub fn solve_hip_fe(
+    hex: &HexMesh,
+    model: &crate::fe::Model,
+    slave: &[crate::contact::HexFace],
+    master: &[crate::contact::HexFace],
+    r: &HipFeRecipe,
+    progress: &super::Progress<'_>,
+) -> Result<Product, StageError> {
     use crate::contact::{Augmentation, ContactParameters, GroundingSpring, NodeToSegment};
-    let hex = &up.mesh;
-    let (model, slave, master) = hip_fe_model(hex, r)?;
     let params = ContactParameters {
         augmentation: Some(Augmentation {
             gap_tolerance: r.hip_fe.gap_tolerance.max(1e-6),
@@ -1520,7 +1534,7 @@ pub fn compute_hip_fe(
         ..ContactParameters::default()
     };
     let mut pair =
-        NodeToSegment::new(&model, &slave, &master, &params).map_err(|e| fail(Stage::Solve, e))?;
+        NodeToSegment::new(model, slave, master, &params).map_err(|e| fail(Stage::Solve, e))?;
     // Femur positioning (one rule for every variant): the femur is seated
     // by the rigid translation that best closes the joint space in the
     // least-squares sense (`NodeToSegment::seat`; ≈ 0 for the SSM, whose
@@ -1531,17 +1545,17 @@ pub fn compute_hip_fe(
     // per slave node (the "adjust" practice of commercial codes: there
     // the cartilage starts exactly touching, i.e. locally thinner by the
     // overlap). Translation and largest removed overlap are reported.
-    let shift = pair.seat(&model).map_err(|e| fail(Stage::Solve, e))?;
+    let shift = pair.seat(model).map_err(|e| fail(Stage::Solve, e))?;
     // `seat` moves the slave (acetabular) side; reported as the femur's move
     let seat = shift.map(|v| -v);
     let overclosure = pair
-        .adjust_initial_overclosure(&model)
+        .adjust_initial_overclosure(model)
         .map_err(|e| fail(Stage::Solve, e))?;
     progress(&format!(
         "femur seated by ({:.3}, {:.3}, {:.3}) mm; largest initial overlap removed: {overclosure:.3} mm",
         seat[0], seat[1], seat[2]
     ));
-    let spring = GroundingSpring::automatic(&model, 0, pair.node_stiffness())
+    let spring = GroundingSpring::automatic(model, 0, pair.node_stiffness())
         .map_err(|e| fail(Stage::Solve, e))?;
     let extras: [&dyn crate::fe::Contribution; 2] = [&pair, &spring];
     let report = |it: &crate::fe::IterationReport| {
@@ -1564,7 +1578,7 @@ pub fn compute_hip_fe(
             it.t_solve
         ))
     };
-    let sol = crate::fe::solve_with(&model, &r.settings, &extras, Some(&report))
+    let sol = crate::fe::solve_with(model, &r.settings, &extras, Some(&report))
         .map_err(|e| fail(Stage::Solve, e))?;
     progress(&format!(
         "solved: {} Newton iterations, {} factorisations ({} LDLT), {} descent fallbacks, \
@@ -1576,7 +1590,7 @@ pub fn compute_hip_fe(
         sol.history.residual_merit_steps
     ));
     let res = pair
-        .results(&model, &sol.displacements)
+        .results(model, &sol.displacements)
         .map_err(|e| fail(Stage::Solve, e))?;
     let first = res
         .first()
