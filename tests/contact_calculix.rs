@@ -475,14 +475,7 @@ struct HipCcxResult {
 fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
     use arthro::contact::{Augmentation, Surface};
     use arthro::runner::stages;
-    let src =
-        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(&cfg.study))
-            .unwrap();
-    let study = arthro::study::check_source(&src).unwrap();
-    let case = arthro::study::expand(&study)
-        .into_iter()
-        .find(|c| c.name == "ssm/walking")
-        .unwrap();
+    let case = study_case(&cfg.study, "ssm/walking");
     let up = stages::hip_mesh_payload(&case).unwrap();
     let recipe = stages::hip_fe_recipe(&case).unwrap();
     let (mut model, slave, master) = stages::hip_fe_model(&up.mesh, &recipe).unwrap();
@@ -584,13 +577,7 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
     ip.penalty *= factor;
     ip.tension *= factor;
     ip.adjust = Some(1e-6);
-    let support: Vec<usize> = seated
-        .prescribed
-        .iter()
-        .map(|p| p.node)
-        .collect::<BTreeSet<_>>()
-        .into_iter()
-        .collect();
+    let support = prescribed_nodes(&seated);
     let opt = ContactInpOptions {
         step: InpOptions {
             initial_increment: 0.05,
@@ -821,14 +808,7 @@ fn hollow_hip_bone_under_pressure_in_calculix() {
     }
     let study_file = std::env::var("HIP_CCX_STUDY")
         .unwrap_or_else(|_| "studies/anderson2010_hip_coarse.study".into());
-    let src =
-        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(study_file))
-            .unwrap();
-    let study = arthro::study::check_source(&src).unwrap();
-    let case = arthro::study::expand(&study)
-        .into_iter()
-        .find(|c| c.name == "ssm/walking")
-        .unwrap();
+    let case = study_case(&study_file, "ssm/walking");
     let up = stages::hip_mesh_payload(&case).unwrap();
     let recipe = stages::hip_fe_recipe(&case).unwrap();
     let (base, acetabular, femoral) = stages::hip_fe_model(&up.mesh, &recipe).unwrap();
@@ -906,13 +886,7 @@ fn hollow_hip_bone_under_pressure_in_calculix() {
         let t0 = Instant::now();
         let sol = solve_with(&m, &settings, &[], None).unwrap_or_else(|e| panic!("arthro: {e}"));
         let t_a = t0.elapsed().as_secs_f64();
-        let support: Vec<usize> = m
-            .prescribed
-            .iter()
-            .map(|p| p.node)
-            .collect::<BTreeSet<_>>()
-            .into_iter()
-            .collect();
+        let support = prescribed_nodes(&m);
         let opt = ContactInpOptions {
             step: InpOptions {
                 initial_increment: 0.25,

@@ -8,6 +8,8 @@
 //! factorisation and the GMRES iterations, `HIPFE_STALL` the stall window.
 //! Run with `cargo test --release --test hip_fe_contact -- --ignored --nocapture`.
 
+mod common;
+
 use arthro::runner::stages;
 
 #[test]
@@ -15,19 +17,8 @@ use arthro::runner::stages;
 fn hip_fe_contact_case() {
     let study_file = std::env::var("HIPFE_STUDY")
         .unwrap_or_else(|_| "studies/anderson2010_hip_coarse.study".into());
-    let src =
-        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(study_file))
-            .unwrap();
-    let study = arthro::study::check_source(&src).unwrap();
-    let case = arthro::study::expand(&study)
-        .into_iter()
-        .find(|c| {
-            c.name
-                == std::env::var("HIPFE_CASE")
-                    .as_deref()
-                    .unwrap_or("ssm/walking")
-        })
-        .unwrap();
+    let case_name = std::env::var("HIPFE_CASE").unwrap_or_else(|_| "ssm/walking".into());
+    let case = common::study_case(&study_file, &case_name);
     let up = stages::hip_mesh_payload(&case).unwrap();
     let mut recipe = stages::hip_fe_recipe(&case).unwrap();
     if let Ok(v) = std::env::var("HIPFE_TOL") {

@@ -123,3 +123,27 @@ pub fn fit_hertz(samples: &[(f64, f64)]) -> (f64, f64) {
     let c0 = (sy - c1 * sx) / n;
     (c0.sqrt(), (-c0 / c1).sqrt())
 }
+
+/// The case `name` of the bundled study at `study` (relative to the crate,
+/// or absolute).
+pub fn study_case(study: &str, name: &str) -> arthro::study::Case {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(study);
+    let src =
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
+    let study = arthro::study::check_source(&src).expect("the study checks");
+    arthro::study::expand(&study)
+        .into_iter()
+        .find(|c| c.name == name)
+        .unwrap_or_else(|| panic!("no case `{name}` in {}", path.display()))
+}
+
+/// Every node with a prescribed displacement component, once, sorted.
+pub fn prescribed_nodes(model: &Model) -> Vec<usize> {
+    model
+        .prescribed
+        .iter()
+        .map(|p| p.node)
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect()
+}
