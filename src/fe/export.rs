@@ -67,8 +67,9 @@ pub enum IncompressibleElement {
     /// volumetrically on nearly incompressible material.
     #[default]
     C3D8,
-    /// C3D8I, incompatible modes: relieves the locking (bending and
-    /// near-incompressibility) with the same nodes and faces.
+    /// C3D8I, incompatible modes: relieves much of the locking (bending and
+    /// near-incompressibility) with the same nodes and faces, though it
+    /// stays stiffer than Q1/P0 on a nearly incompressible layer.
     C3D8I,
 }
 
