@@ -555,14 +555,7 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
     // comparable: both are measured from each code's own reference nodes.
     let seat: [f64; 3] = [0, 1, 2].map(|k| arthro.summary["femur_seating_mm"][k].as_f64().unwrap());
     let mut seated = model.clone();
-    let mut femoral = BTreeSet::new();
-    for b in seated
-        .blocks
-        .iter()
-        .filter(|b| b.name.starts_with("femoral"))
-    {
-        femoral.extend(b.elements.iter().flatten().copied());
-    }
+    let femoral = common::block_nodes(&seated, |name| name.starts_with("femoral"));
     let moved = |x: &mut [f64; 3]| {
         for (xk, sk) in x.iter_mut().zip(&seat) {
             *xk += sk;
@@ -654,14 +647,7 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
         over.iter().filter(|n| s.nodes.contains(n)).count()
     );
     // bone nodes not shared with cartilage: the shells' deflection
-    let mut cartilage_nodes = BTreeSet::new();
-    for b in model
-        .blocks
-        .iter()
-        .filter(|b| b.name.ends_with("cartilage"))
-    {
-        cartilage_nodes.extend(b.elements.iter().flatten().copied());
-    }
+    let cartilage_nodes = common::block_nodes(model, |name| name.ends_with("cartilage"));
     let (mut bone_u, mut bone_du) = (0.0f64, 0.0f64);
     for b in model.blocks.iter().filter(|b| b.name.ends_with("bone")) {
         for &n in b.elements.iter().flatten() {
@@ -819,24 +805,19 @@ fn hollow_hip_bone_under_pressure_in_calculix() {
     for side in ["acetabular", "femoral"] {
         let mut m = base.clone();
         let keep_cartilage = std::env::var_os("HIP_CCX_REAL_CARTILAGE").is_some();
-        let diagnostic =
-            keep_cartilage || std::env::var_os("HIP_CCX_CARTILAGE_DISPLACEMENT").is_some();
-        if std::env::var_os("HIP_CCX_CARTILAGE_DISPLACEMENT").is_some() {
-            for b in m
-                .blocks
-                .iter_mut()
-                .filter(|b| b.name.ends_with("cartilage"))
-            {
-                b.formulation = Formulation::Displacement;
-            }
-        }
+        let displacement_hex = std::env::var_os("HIP_CCX_CARTILAGE_DISPLACEMENT").is_some();
+        let diagnostic = keep_cartilage || displacement_hex;
         for b in m
             .blocks
             .iter_mut()
-            .filter(|b| !keep_cartilage && b.name.ends_with("cartilage"))
+            .filter(|b| b.name.ends_with("cartilage"))
         {
-            b.material = neo_hooke(2.0 * 13.6 * 1.3, 0.3);
-            b.formulation = Formulation::Displacement;
+            if !keep_cartilage {
+                b.material = neo_hooke(2.0 * 13.6 * 1.3, 0.3);
+            }
+            if !keep_cartilage || displacement_hex {
+                b.formulation = Formulation::Displacement;
+            }
         }
         let femur = &mut m.rigid_bodies[0];
         femur.force = [0.0; 3];

@@ -147,3 +147,16 @@ pub fn prescribed_nodes(model: &Model) -> Vec<usize> {
         .into_iter()
         .collect()
 }
+
+/// Every node of the blocks whose name passes `keep`, once, sorted.
+pub fn block_nodes(
+    model: &Model,
+    keep: impl Fn(&str) -> bool,
+) -> std::collections::BTreeSet<usize> {
+    model
+        .blocks
+        .iter()
+        .filter(|b| keep(&b.name))
+        .flat_map(|b| b.elements.iter().flatten().copied())
+        .collect()
+}
