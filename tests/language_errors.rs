@@ -92,6 +92,14 @@ const CASES: &[(&str, Mutation, &str)] = &[
         "error: `femoral_shell_extent` of `hip` is 100.0 deg\n --> femoral_shell_extent_inside_cartilage.study:4:107\n  |\n4 | specimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N, bone_support = hollow, femoral_shell_extent = 100 deg }\n  |                                                                                                           ^^^^^^^^^^^^^^^^^^^^ expected an angle between the femoral cartilage coverage (115.0 deg) and 180 deg\n  = hint: the hollow femoral shell runs from the cartilage down the head to the neck, e.g. `femoral_shell_extent = 140 deg`\n\n1 error in femoral_shell_extent_inside_cartilage.study\n",
     ),
     (
+        "incongruity_variation_out_of_range",
+        Mutation::Replace(
+            "body_weight = 836 N }",
+            "body_weight = 836 N, incongruity_variation = 1.5 }",
+        ),
+        "error: `incongruity_variation` of `hip` is 1.5\n --> incongruity_variation_out_of_range.study:4:84\n  |\n4 | specimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N, incongruity_variation = 1.5 }\n  |                                                                                    ^^^^^^^^^^^^^^^^^^^^^ expected a number between 0 and 1\n  = hint: it is the gap's relative spread over the surface: 0 is a uniform incongruity, 1 lets the gap close in places\n\n1 error in incongruity_variation_out_of_range.study\n",
+    ),
+    (
         "several_errors_at_once",
         Mutation::Append(
             "load run = walking { magnitude = -238 %BW, direction = (0, 0, 1) }\nmesh { cartilage_layers = 2.5 }\nsweep mesh.element_size = [1 mm, 1 mm]\n",

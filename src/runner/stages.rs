@@ -133,6 +133,11 @@ pub fn hip_params(specimen: &Entity) -> HipParams {
         mm("acetabular_thickness_variation")
     );
     set!(incongruity, mm("incongruity"));
+    set!(
+        incongruity_variation,
+        specimen.number("incongruity_variation")
+    );
+    set!(femoral_conchoid_amplitude, mm("femoral_conchoid_amplitude"));
     set!(femoral_cortical_thickness, mm("femoral_cortical_thickness"));
     set!(
         acetabular_cortical_thickness,
@@ -1666,4 +1671,43 @@ pub fn solve_hip_fe(
         payload: serde_json::to_vec(&json!({"acetabular_face_pressure_mpa": faces_p, "displacements_mm": sol.displacements}))
             .map_err(|e| fail(Stage::Solve, e))?,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every specimen field the study may set reaches `HipParams` in the
+    /// geometry's units (mm, degrees, plain numbers).
+    #[test]
+    fn specimen_fields_reach_the_hip_parameters() {
+        let src = r#"
+study t { title = "t" }
+material cartilage = neo_hookean { G = 13.6 MPa, incompressible }
+material cortical  = elastic { E = 17 GPa, nu = 0.29 }
+specimen hip = synthetic_hip {
+    seed = 7
+    cartilage = cartilage
+    bone = cortical
+    incongruity = 0.3 mm
+    incongruity_variation = 0.8
+    femoral_conchoid_amplitude = 0.05 mm
+    articular_irregularity = 0.1 mm
+    contact_polar = 35 deg
+}
+variant ssm = subject_specific
+load walking = walking { magnitude = 2000 N, direction = (0, 0, 1) }
+"#;
+        let study = crate::study::check_source(src).expect("the study checks");
+        let case = &crate::study::expand(&study)[0];
+        let p = hip_params(&case.specimen);
+        let d = HipParams::default();
+        assert_eq!(p.seed, 7);
+        assert!((p.incongruity - 0.3).abs() < 1e-12);
+        assert!((p.incongruity_variation - 0.8).abs() < 1e-12);
+        assert!((p.femoral_conchoid_amplitude - 0.05).abs() < 1e-12);
+        assert!((p.articular_irregularity - 0.1).abs() < 1e-12);
+        assert!((p.contact_polar_deg - 35.0).abs() < 1e-9);
+        assert_eq!(p.femoral_thickness, d.femoral_thickness);
+    }
 }

@@ -555,6 +555,20 @@ impl Checker {
                 );
             }
         }
+        if kw == "specimen"
+            && kind == "synthetic_hip"
+            && let Some(kappa) = p.get("incongruity_variation").and_then(Param::number)
+            && !(0.0..=1.0).contains(&kappa)
+        {
+            self.err(
+                Diagnostic::new(
+                    format!("`incongruity_variation` of `{name}` is {kappa}"),
+                    fields.get("incongruity_variation").copied().unwrap_or(at),
+                )
+                .expected("expected a number between 0 and 1")
+                .hint("it is the gap's relative spread over the surface: 0 is a uniform incongruity, 1 lets the gap close in places"),
+            );
+        }
         if kw == "material"
             && let Some(nu) = p.get("nu").and_then(Param::number)
             && !(-1.0 < nu && nu < 0.5)

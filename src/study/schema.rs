@@ -126,6 +126,10 @@ const HIP_FIELDS: &[FieldSpec] = &[
     opt("femoral_thickness_variation", Number(D::LENGTH)),
     opt("acetabular_thickness_variation", Number(D::LENGTH)),
     opt("incongruity", Number(D::LENGTH)),
+    // relative spread of the incongruity over the surface (HipParams κ)
+    opt("incongruity_variation", Number(D::NONE)),
+    // the zonal (conchoid-like) femoral thickness term, a calibrated constant
+    opt("femoral_conchoid_amplitude", Number(D::LENGTH)),
     // FE with deformable bone. backed: the cortical shells rest on their
     // support (inner femoral and outer acetabular surface held); hollow:
     // trabecular bone omitted, as in Anderson 2010: the shells are meshed
