@@ -647,7 +647,7 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
         over.iter().filter(|n| s.nodes.contains(n)).count()
     );
     // bone nodes not shared with cartilage: the shells' deflection
-    let cartilage_nodes = common::block_nodes(model, |name| name.ends_with("cartilage"));
+    let cartilage_nodes = common::block_nodes(&model, |name| name.ends_with("cartilage"));
     let (mut bone_u, mut bone_du) = (0.0f64, 0.0f64);
     for b in model.blocks.iter().filter(|b| b.name.ends_with("bone")) {
         for &n in b.elements.iter().flatten() {

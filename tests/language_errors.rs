@@ -97,7 +97,7 @@ const CASES: &[(&str, Mutation, &str)] = &[
             "body_weight = 836 N }",
             "body_weight = 836 N, incongruity_variation = 1.5 }",
         ),
-        "error: `incongruity_variation` of `hip` is 1.5\n --> incongruity_variation_out_of_range.study:4:84\n  |\n4 | specimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N, incongruity_variation = 1.5 }\n  |                                                                                    ^^^^^^^^^^^^^^^^^^^^^ expected a number between 0 and 1\n  = hint: it is the gap's relative spread over the surface: 0 is a uniform incongruity, 1 lets the gap close in places\n\n1 error in incongruity_variation_out_of_range.study\n",
+        "error: `incongruity_variation` of `hip` is 1.5\n --> incongruity_variation_out_of_range.study:4:84\n  |\n4 | specimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N, incongruity_variation = 1.5 }\n  |                                                                                    ^^^^^^^^^^^^^^^^^^^^^ expected a number between 0 and 1\n  = hint: it scales the gap's irregular part against its mean: 0 gives a smooth gap, 1 one that varies as much as its mean (floored at a fifth of it)\n\n1 error in incongruity_variation_out_of_range.study\n",
     ),
     (
         "several_errors_at_once",

@@ -566,7 +566,7 @@ impl Checker {
                     fields.get("incongruity_variation").copied().unwrap_or(at),
                 )
                 .expected("expected a number between 0 and 1")
-                .hint("it is the gap's relative spread over the surface: 0 is a uniform incongruity, 1 lets the gap close in places"),
+                .hint("it scales the gap's irregular part against its mean: 0 gives a smooth gap, 1 one that varies as much as its mean (floored at a fifth of it)"),
             );
         }
         if kw == "material"
