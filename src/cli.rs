@@ -373,49 +373,21 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
         failed = true;
     }
     let cache = runner::cache::Cache::new(&opts.cache_dir);
-    let fields = report::hip::hip_pressure_fields(&report, &cache);
+    // The outputs are built on a pool of `--jobs` threads; each part is
+    // collected in case order, so the files do not depend on scheduling.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs.max(1))
+        .build()
+        .map_err(|e| format!("error: could not start {} worker threads: {e}", opts.jobs))?;
+    let fields = pool.install(|| report::hip::hip_pressure_fields(&report, &cache));
     if !fields.is_empty() {
-        let vmax = fields
-            .iter()
-            .flat_map(|f| f.values.iter().copied())
-            .fold(0.0f64, f64::max);
-        for f in &fields {
-            // Foxglove expects metres
-            let v: Vec<[f64; 3]> = f
-                .vertices
-                .iter()
-                .map(|x| [x[0] * 1e-3, x[1] * 1e-3, x[2] * 1e-3])
-                .collect();
-            messages.push((
-                record::foxglove::SCENE_TOPIC.to_string(),
-                record::foxglove::scene_update(
-                    &f.case,
-                    "pelvis",
-                    &v,
-                    &f.triangles,
-                    &f.values,
-                    vmax,
-                ),
-            ));
-        }
-        let stem = path.with_extension("");
-        let figure = |suffix: &str| format!("{}-{suffix}.png", stem.display());
-        let maps = report::hip::pressure_maps(&s.name, &report, &fields);
-        let file = figure("pressure-maps");
-        let drawn = report::figures::render_maps(&maps, Path::new(&file));
-        let mut pictures = vec![(file, drawn)];
-        let published = report::hip::published_values(&s);
-        for (metric, label, factor, suffix) in [
-            ("peak_pressure", "Peak contact pressure (MPa)", 1e-6, "peak"),
-            ("mean_pressure", "Mean contact pressure (MPa)", 1e-6, "mean"),
-            ("contact_area", "Contact area (mm²)", 1e6, "area"),
-        ] {
-            let mut chart = report::hip::metric_bars(&report, metric, label, factor, &published);
-            chart.title = format!("{}: {label}", s.name);
-            let file = figure(suffix);
-            let r = report::figures::render_bars(&chart, Path::new(&file));
-            pictures.push((file, r));
-        }
+        let (scenes, pictures) = pool.install(|| {
+            rayon::join(
+                || hip_scenes(&fields),
+                || hip_figures(&s, &report, &fields, &path),
+            )
+        });
+        messages.extend(scenes);
         for (file, r) in pictures {
             match r {
                 Ok(()) => println!("figure: {file}"),
@@ -425,7 +397,7 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
     }
     let knee = report::knee::knee_cases(&report, &cache);
     knee_outputs(&s.name, &knee, &path, &mut messages);
-    paraview_outputs(&path, &fields, &knee);
+    pool.install(|| paraview_outputs(&path, &fields, &knee));
     record::write_mcap(&path, &messages)
         .map_err(|e| format!("error: could not write the run log: {e}"))?;
     println!("run log: {}", path.display());
@@ -434,6 +406,76 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// The Foxglove pressure scene of each hip case, for the run log (in case
+/// order, one colour scale over all cases).
+fn hip_scenes(fields: &[report::hip::HipPressureField]) -> Vec<(String, serde_json::Value)> {
+    use rayon::prelude::*;
+    let vmax = fields
+        .iter()
+        .flat_map(|f| f.values.iter().copied())
+        .fold(0.0f64, f64::max);
+    fields
+        .par_iter()
+        .map(|f| {
+            // Foxglove expects metres
+            let v: Vec<[f64; 3]> = f
+                .vertices
+                .iter()
+                .map(|x| [x[0] * 1e-3, x[1] * 1e-3, x[2] * 1e-3])
+                .collect();
+            (
+                record::foxglove::SCENE_TOPIC.to_string(),
+                record::foxglove::scene_update(
+                    &f.case,
+                    "pelvis",
+                    &v,
+                    &f.triangles,
+                    &f.values,
+                    vmax,
+                ),
+            )
+        })
+        .collect()
+}
+
+/// Draw the hip figures beside the run log `path` (Fig. 3 pressure maps,
+/// Fig. 4 bar charts), in parallel; returns each file with its outcome, in
+/// a fixed order.
+fn hip_figures(
+    s: &Study,
+    report: &runner::RunReport,
+    fields: &[report::hip::HipPressureField],
+    path: &Path,
+) -> Vec<(String, Result<(), report::figures::FigureError>)> {
+    use rayon::prelude::*;
+    let stem = path.with_extension("");
+    let figure = |suffix: &str| format!("{}-{suffix}.png", stem.display());
+    let published = report::hip::published_values(s);
+    let bars = [
+        ("peak_pressure", "Peak contact pressure (MPa)", 1e-6, "peak"),
+        ("mean_pressure", "Mean contact pressure (MPa)", 1e-6, "mean"),
+        ("contact_area", "Contact area (mm²)", 1e6, "area"),
+    ];
+    // index 0 is the pressure maps, 1.. the bar charts
+    (0..=bars.len())
+        .into_par_iter()
+        .map(|i| {
+            if i == 0 {
+                let maps = report::hip::pressure_maps(&s.name, report, fields);
+                let file = figure("pressure-maps");
+                let drawn = report::figures::render_maps(&maps, Path::new(&file));
+                return (file, drawn);
+            }
+            let (metric, label, factor, suffix) = bars[i - 1];
+            let mut chart = report::hip::metric_bars(report, metric, label, factor, &published);
+            chart.title = format!("{}: {label}", s.name);
+            let file = figure(suffix);
+            let drawn = report::figures::render_bars(&chart, Path::new(&file));
+            (file, drawn)
+        })
+        .collect()
 }
 
 /// Run the study's `calibrate` statements after its cases: each fit's

@@ -87,6 +87,52 @@ fn run_show_export_and_cache_commands() {
     assert!(out.contains("stages: 5 hit"), "{out}");
     assert!(err.is_empty(), "--quiet printed: {err}");
 
+    // The outputs are built in parallel: one and two threads write the same
+    // figures and ParaView files, byte for byte.
+    let outputs = |jobs: &str| {
+        let runs = format!("runs-j{jobs}");
+        let (ok, out, err) = arthro(
+            dir.path(),
+            &[
+                "run",
+                "-q",
+                "-j",
+                jobs,
+                "--runs-dir",
+                &runs,
+                "--only",
+                "ssm/*",
+                study,
+            ],
+        );
+        assert!(ok, "{out}{err}");
+        let mut files = std::collections::BTreeMap::new();
+        let mut todo = vec![dir.path().join(&runs)];
+        while let Some(d) = todo.pop() {
+            for e in std::fs::read_dir(&d).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    todo.push(p);
+                } else if p.extension().is_some_and(|x| x == "png" || x == "vtu") {
+                    // the run's time stamp leads every name: drop it
+                    let name = p.file_name().unwrap().to_string_lossy().into_owned();
+                    let name = name.split_once('-').map_or(name.clone(), |(_, n)| n.into());
+                    files.insert(name, std::fs::read(&p).unwrap());
+                }
+            }
+        }
+        files
+    };
+    let (one, two) = (outputs("1"), outputs("2"));
+    assert!(one.len() >= 7, "{:?}", one.keys().collect::<Vec<_>>());
+    assert_eq!(
+        one.keys().collect::<Vec<_>>(),
+        two.keys().collect::<Vec<_>>()
+    );
+    for (name, bytes) in &one {
+        assert!(two[name] == *bytes, "{name} differs between -j 1 and -j 2");
+    }
+
     let (ok, shown, err) = arthro(dir.path(), &["show", &log]);
     assert!(ok, "{err}");
     assert!(shown.contains("study `anderson2010_hip_coarse`"), "{shown}");

@@ -12,10 +12,13 @@
 use crate::fe::element::HEX8_FACES;
 use crate::measure::Stage;
 use crate::report::figures::{BarChart, MapFigure, MapPanel, project_cup};
-use crate::runner::RunReport;
 use crate::runner::cache::{Cache, Lookup};
+use crate::runner::key::Key;
 use crate::runner::stages::HipMeshPayload;
-use std::collections::BTreeMap;
+use crate::runner::{CaseResult, RunReport};
+use rayon::prelude::*;
+use serde::Deserialize;
+use std::collections::{BTreeMap, BTreeSet};
 
 /// The acetabular contact pressure of one solved hip case (mm, MPa).
 #[derive(Debug, Clone, PartialEq)]
@@ -44,125 +47,133 @@ pub struct HipPressureField {
     pub triangle_pressure: Vec<f64>,
 }
 
+/// The parts of a hip FE solve's cached payload that the pictures use
+/// (the payload holds more; unknown fields are skipped while parsing).
+#[derive(Deserialize)]
+struct SolvePictureData {
+    /// `(face index in the acetabular articular face set, pressure MPa)`.
+    acetabular_face_pressure_mpa: Vec<(usize, f64)>,
+    /// Every node's displacement (mm); absent in older cache entries.
+    #[serde(default)]
+    displacements_mm: Vec<[f64; 3]>,
+}
+
 /// Pressure fields of every hip case whose FE solve has a result in
 /// `cache` (cases without one are left out). Reads the mesh and solve
 /// products through the cache's checksums; a missing or corrupt entry
-/// leaves the case out.
+/// leaves the case out. Meshes and cases are decoded in parallel on the
+/// current rayon pool; the result keeps the report's case order.
 pub fn hip_pressure_fields(report: &RunReport, cache: &Cache) -> Vec<HipPressureField> {
-    let mut out = Vec::new();
-    // a mesh is shared by the cases of one variant: decode it once
-    let mut meshes: BTreeMap<crate::runner::key::Key, Option<HipMeshPayload>> = BTreeMap::new();
-    for c in &report.cases {
-        let find = |stage: Stage| {
-            c.stages
-                .iter()
-                .find(|s| s.stage == stage && s.status.ok())
-                .and_then(|s| s.key)
-        };
-        let (Some(mk), Some(sk)) = (find(Stage::Mesh), find(Stage::Solve)) else {
-            continue;
-        };
-        let mesh = meshes
-            .entry(mk)
-            .or_insert_with(|| match cache.get(Stage::Mesh.name(), &mk) {
-                Lookup::Hit(e) => serde_json::from_slice::<HipMeshPayload>(&e.payload).ok(),
-                _ => None,
-            });
-        let (Some(mesh), Lookup::Hit(solve)) = (mesh.as_ref(), cache.get(Stage::Solve.name(), &sk))
-        else {
-            continue;
-        };
-        let Ok(solve) = serde_json::from_slice::<serde_json::Value>(&solve.payload) else {
-            continue;
-        };
-        let Some(pairs) = solve["acetabular_face_pressure_mpa"].as_array() else {
-            continue;
-        };
-        let Some(faces) = mesh.mesh.face_sets.get("acetabular_articular") else {
-            continue;
-        };
-        let mut face_p = vec![0.0; faces.len()];
-        for p in pairs {
-            if let (Some(f), Some(v)) = (p[0].as_u64(), p[1].as_f64())
-                && (f as usize) < face_p.len()
-            {
-                face_p[f as usize] = v;
-            }
-        }
-        let threshold = c.case.solver.number("pressure_threshold").unwrap_or(0.1e6) * 1e-6;
-        let mut index = BTreeMap::new();
-        let mut vertices = Vec::new();
-        let mut sum = Vec::new();
-        let mut count = Vec::new();
-        let mut triangles = Vec::new();
-        let mut nodes = Vec::new();
-        let mut triangle_part = Vec::new();
-        let mut triangle_pressure = Vec::new();
-        for (k, &(e, f)) in faces.iter().enumerate() {
-            let conn = mesh.mesh.elements[e];
-            let q: Vec<usize> = HEX8_FACES[f as usize]
-                .iter()
-                .map(|&i| {
-                    let n = conn[i];
-                    *index.entry(n).or_insert_with(|| {
-                        vertices.push(mesh.mesh.nodes[n]);
-                        nodes.push(n);
-                        sum.push(0.0);
-                        count.push(0usize);
-                        vertices.len() - 1
-                    })
-                })
-                .collect();
-            let p = if face_p[k] > threshold {
-                face_p[k]
-            } else {
-                0.0
-            };
-            for &v in &q {
-                sum[v] += p;
-                count[v] += 1;
-            }
-            triangles.push([q[0], q[1], q[2]]);
-            triangles.push([q[0], q[2], q[3]]);
-            let part = mesh.mesh.element_part.get(e).copied().unwrap_or(0);
-            triangle_part.extend([part, part]);
-            triangle_pressure.extend([p, p]);
-        }
-        let displacements: Vec<[f64; 3]> = solve["displacements_mm"]
-            .as_array()
-            .map(|all| {
-                nodes
+    let keyed: Vec<(&CaseResult, Key, Key)> = report
+        .cases
+        .iter()
+        .filter_map(|c| {
+            let find = |stage: Stage| {
+                c.stages
                     .iter()
-                    .map_while(|&n| {
-                        let d = all.get(n)?.as_array()?;
-                        Some([
-                            d.first()?.as_f64()?,
-                            d.get(1)?.as_f64()?,
-                            d.get(2)?.as_f64()?,
-                        ])
-                    })
-                    .collect()
-            })
-            .filter(|d: &Vec<[f64; 3]>| d.len() == nodes.len())
-            .unwrap_or_default();
-        let values = sum
-            .iter()
-            .zip(&count)
-            .map(|(s, &n)| if n > 0 { s / n as f64 } else { 0.0 })
-            .collect();
-        out.push(HipPressureField {
-            case: c.case.name.clone(),
-            variant: c.case.variant.name.clone(),
-            load: c.case.load.name.clone(),
-            vertices,
-            triangles,
-            values,
-            displacements,
-            triangle_part,
-            triangle_pressure,
-        });
+                    .find(|s| s.stage == stage && s.status.ok())
+                    .and_then(|s| s.key)
+            };
+            Some((c, find(Stage::Mesh)?, find(Stage::Solve)?))
+        })
+        .collect();
+    // a mesh is shared by the cases of one variant: decode it once
+    let mesh_keys: BTreeSet<Key> = keyed.iter().map(|&(_, mk, _)| mk).collect();
+    let meshes: BTreeMap<Key, HipMeshPayload> = mesh_keys
+        .into_par_iter()
+        .filter_map(|mk| match cache.get(Stage::Mesh.name(), &mk) {
+            Lookup::Hit(e) => Some((mk, serde_json::from_slice(&e.payload).ok()?)),
+            _ => None,
+        })
+        .collect();
+    keyed
+        .par_iter()
+        .filter_map(|&(c, mk, sk)| {
+            let mesh = meshes.get(&mk)?;
+            let Lookup::Hit(solve) = cache.get(Stage::Solve.name(), &sk) else {
+                return None;
+            };
+            let solve: SolvePictureData = serde_json::from_slice(&solve.payload).ok()?;
+            pressure_field(c, mesh, &solve)
+        })
+        .collect()
+}
+
+/// One case's field from its decoded mesh and solve products.
+fn pressure_field(
+    c: &CaseResult,
+    mesh: &HipMeshPayload,
+    solve: &SolvePictureData,
+) -> Option<HipPressureField> {
+    let faces = mesh.mesh.face_sets.get("acetabular_articular")?;
+    let mut face_p = vec![0.0; faces.len()];
+    for &(f, v) in &solve.acetabular_face_pressure_mpa {
+        if let Some(slot) = face_p.get_mut(f) {
+            *slot = v;
+        }
     }
-    out
+    let threshold = c.case.solver.number("pressure_threshold").unwrap_or(0.1e6) * 1e-6;
+    let mut index = BTreeMap::new();
+    let mut vertices = Vec::new();
+    let mut sum = Vec::new();
+    let mut count = Vec::new();
+    let mut triangles = Vec::new();
+    let mut nodes = Vec::new();
+    let mut triangle_part = Vec::new();
+    let mut triangle_pressure = Vec::new();
+    for (k, &(e, f)) in faces.iter().enumerate() {
+        let conn = mesh.mesh.elements[e];
+        let q: Vec<usize> = HEX8_FACES[f as usize]
+            .iter()
+            .map(|&i| {
+                let n = conn[i];
+                *index.entry(n).or_insert_with(|| {
+                    vertices.push(mesh.mesh.nodes[n]);
+                    nodes.push(n);
+                    sum.push(0.0);
+                    count.push(0usize);
+                    vertices.len() - 1
+                })
+            })
+            .collect();
+        let p = if face_p[k] > threshold {
+            face_p[k]
+        } else {
+            0.0
+        };
+        for &v in &q {
+            sum[v] += p;
+            count[v] += 1;
+        }
+        triangles.push([q[0], q[1], q[2]]);
+        triangles.push([q[0], q[2], q[3]]);
+        let part = mesh.mesh.element_part.get(e).copied().unwrap_or(0);
+        triangle_part.extend([part, part]);
+        triangle_pressure.extend([p, p]);
+    }
+    let all = &solve.displacements_mm;
+    let displacements: Vec<[f64; 3]> = nodes.iter().map_while(|&n| all.get(n).copied()).collect();
+    let displacements = if displacements.len() == nodes.len() {
+        displacements
+    } else {
+        Vec::new()
+    };
+    let values = sum
+        .iter()
+        .zip(&count)
+        .map(|(s, &n)| if n > 0 { s / n as f64 } else { 0.0 })
+        .collect();
+    Some(HipPressureField {
+        case: c.case.name.clone(),
+        variant: c.case.variant.name.clone(),
+        load: c.case.load.name.clone(),
+        vertices,
+        triangles,
+        values,
+        displacements,
+        triangle_part,
+        triangle_pressure,
+    })
 }
 
 /// Row and column names in study order (variants × loads) of a report.

@@ -23,6 +23,7 @@
 use crate::mesh::vtu::{self, Surface};
 use crate::report::hip::HipPressureField;
 use crate::report::knee::KneeCase;
+use rayon::prelude::*;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -149,10 +150,12 @@ pub fn write_pressure_vtus(
     hip: &[HipPressureField],
     knee: &[KneeCase],
 ) -> Result<Vec<PathBuf>, String> {
-    let mut texts = Vec::new();
-    for f in hip {
-        texts.push((f.case.clone(), hip_vtu(f)?));
-    }
+    // the texts are built in parallel (on the current rayon pool) and
+    // collected in case order, so the files do not depend on scheduling
+    let mut texts = hip
+        .par_iter()
+        .map(|f| Ok((f.case.clone(), hip_vtu(f)?)))
+        .collect::<Result<Vec<_>, String>>()?;
     for c in knee {
         if let Some(text) = knee_vtu(c) {
             texts.push((c.case.clone(), text?));
