@@ -97,7 +97,12 @@ const CASES: &[(&str, Mutation, &str)] = &[
             "body_weight = 836 N }",
             "body_weight = 836 N, incongruity_variation = 1.5 }",
         ),
-        "error: `incongruity_variation` of `hip` is 1.5\n --> incongruity_variation_out_of_range.study:4:84\n  |\n4 | specimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N, incongruity_variation = 1.5 }\n  |                                                                                    ^^^^^^^^^^^^^^^^^^^^^ expected a number between 0 and 1\n  = hint: it scales the gap's irregular part against its mean: 0 gives a smooth gap, 1 one that varies as much as its mean (floored at a fifth of it)\n\n1 error in incongruity_variation_out_of_range.study\n",
+        "error: `incongruity_variation` is 1.5\n --> incongruity_variation_out_of_range.study:4:108\n  |\n4 | specimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N, incongruity_variation = 1.5 }\n  |                                                                                                            ^^^ expected a number between 0 and 1\n  = hint: it scales the gap's irregular part against its mean: 0 gives a smooth gap, 1 one that varies as much as its mean (floored at a fifth of it)\n\n1 error in incongruity_variation_out_of_range.study\n",
+    ),
+    (
+        "swept_value_out_of_range",
+        Mutation::Append("sweep specimen.hip.irregularity_max_degree = [8, 16, 64]\n"),
+        "error: sweep value 64 of `specimen.hip.irregularity_max_degree` is out of range\n --> swept_value_out_of_range.study:7:46\n  |\n7 | sweep specimen.hip.irregularity_max_degree = [8, 16, 64]\n  |                                              ^^^^^^^^^^^ expected a whole number between 2 and 40\n  = hint: the highest spherical-harmonic degree of the specimen's irregular fields; degree l has a wavelength of about 2 pi R / l (8, the default, is about 20 mm on the femoral head)\n\n1 error in swept_value_out_of_range.study\n",
     ),
     (
         "several_errors_at_once",

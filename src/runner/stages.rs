@@ -138,6 +138,12 @@ pub fn hip_params(specimen: &Entity) -> HipParams {
         specimen.number("incongruity_variation")
     );
     set!(femoral_conchoid_amplitude, mm("femoral_conchoid_amplitude"));
+    set!(
+        sh_max_degree,
+        specimen
+            .number("irregularity_max_degree")
+            .map(|l| l as usize)
+    );
     set!(femoral_cortical_thickness, mm("femoral_cortical_thickness"));
     set!(
         acetabular_cortical_thickness,
@@ -1693,6 +1699,7 @@ specimen hip = synthetic_hip {
     incongruity_variation = 0.8
     femoral_conchoid_amplitude = 0.05 mm
     articular_irregularity = 0.1 mm
+    irregularity_max_degree = 16
     contact_polar = 35 deg
 }
 variant ssm = subject_specific
@@ -1708,6 +1715,8 @@ load walking = walking { magnitude = 2000 N, direction = (0, 0, 1) }
         assert!((p.femoral_conchoid_amplitude - 0.05).abs() < 1e-12);
         assert!((p.articular_irregularity - 0.1).abs() < 1e-12);
         assert!((p.contact_polar_deg - 35.0).abs() < 1e-9);
+        assert_eq!(p.sh_max_degree, 16);
         assert_eq!(p.femoral_thickness, d.femoral_thickness);
+        assert_eq!(p.sh_min_degree, d.sh_min_degree);
     }
 }

@@ -555,20 +555,6 @@ impl Checker {
                 );
             }
         }
-        if kw == "specimen"
-            && kind == "synthetic_hip"
-            && let Some(kappa) = p.get("incongruity_variation").and_then(Param::number)
-            && !(0.0..=1.0).contains(&kappa)
-        {
-            self.err(
-                Diagnostic::new(
-                    format!("`incongruity_variation` of `{name}` is {kappa}"),
-                    fields.get("incongruity_variation").copied().unwrap_or(at),
-                )
-                .expected("expected a number between 0 and 1")
-                .hint("it scales the gap's irregular part against its mean: 0 gives a smooth gap, 1 one that varies as much as its mean (floored at a fifth of it)"),
-            );
-        }
         if kw == "material"
             && let Some(nu) = p.get("nu").and_then(Param::number)
             && !(-1.0 < nu && nu < 0.5)
@@ -604,6 +590,45 @@ impl Checker {
                 );
             }
         }
+    }
+
+    /// Is `value` inside the field's bounds (if it has any)? Reports the
+    /// error at `span` when not; `given` says where a value that is not the
+    /// field's own comes from (`("sweep value", "specimen.hip.x")`).
+    fn within_bounds(
+        &mut self,
+        fs: &FieldSpec,
+        value: f64,
+        span: Span,
+        given: Option<(&str, &str)>,
+    ) -> bool {
+        let Some(b) = fs.bounds else {
+            return true;
+        };
+        if (b.min..=b.max).contains(&value) {
+            return true;
+        }
+        let (what, show): (&str, Box<dyn Fn(f64) -> String>) = match fs.ty {
+            FieldType::Number(d) if d != Dimension::NONE => {
+                ("a value", Box::new(move |x| units::format_si(x, d)))
+            }
+            FieldType::Integer => ("a whole number", Box::new(units::format_number)),
+            _ => ("a number", Box::new(units::format_number)),
+        };
+        let message = match given {
+            Some((what, path)) => format!("{what} {} of `{path}` is out of range", show(value)),
+            None => format!("`{}` is {}", fs.name, show(value)),
+        };
+        self.err(
+            Diagnostic::new(message, span)
+                .expected(format!(
+                    "expected {what} between {} and {}",
+                    show(b.min),
+                    show(b.max)
+                ))
+                .hint(b.hint),
+        );
+        false
     }
 
     fn field_value(&mut self, f: &ast::Field, fs: &FieldSpec) -> Option<(String, Param)> {
@@ -650,6 +675,9 @@ impl Checker {
                     );
                     return None;
                 }
+                if !self.within_bounds(fs, value, v.span, None) {
+                    return None;
+                }
                 Some((key, Param::Number(value, dim)))
             }
             (FieldType::Integer, Value::Quantity(q)) => {
@@ -667,6 +695,9 @@ impl Checker {
                             })
                             .hint("counts and seeds have no fractional part"),
                     );
+                    return None;
+                }
+                if !self.within_bounds(fs, value, v.span, None) {
                     return None;
                 }
                 Some((key, Param::Number(value, Dimension::NONE)))
@@ -782,8 +813,16 @@ impl Checker {
     }
 
     fn sweep(&mut self, s: &ast::SweepItem, c: &Collections<'_>) -> Option<Sweep> {
-        let (target, dim, integer) = self.param_target(&s.path, s.path_span, c, "sweep")?;
+        let (target, dim, integer, fs) = self.param_target(&s.path, s.path_span, c, "sweep")?;
         let values = self.sweep_values(&s.values, dim, integer)?;
+        let path = target.to_string();
+        let mut inside = true;
+        for (x, _) in &values {
+            inside &= self.within_bounds(&fs, *x, s.values.span, Some(("sweep value", &path)));
+        }
+        if !inside {
+            return None;
+        }
         Some(Sweep {
             target,
             values,
@@ -970,7 +1009,8 @@ impl Checker {
         let mut ok = true;
         let mut fits: Vec<Fit> = Vec::new();
         for f in items {
-            let Some((target, dim, integer)) = self.param_target(&f.path, f.path_span, cols, verb)
+            let Some((target, dim, integer, fs)) =
+                self.param_target(&f.path, f.path_span, cols, verb)
             else {
                 ok = false;
                 continue;
@@ -1055,6 +1095,14 @@ impl Checker {
                         .expected(format!("bounds greater than zero ({})", dim.name()))
                         .hint("lengths, forces and moduli are magnitudes"),
                 );
+                ok = false;
+                continue;
+            }
+            let path = target.to_string();
+            let given = Some(("bound", path.as_str()));
+            if !(self.within_bounds(&fs, low, f.span, given)
+                && self.within_bounds(&fs, high, f.span, given))
+            {
                 ok = false;
                 continue;
             }
@@ -1232,7 +1280,7 @@ impl Checker {
         path_span: Span,
         c: &Collections<'_>,
         verb: &str,
-    ) -> Option<(ParamPath, Dimension, bool)> {
+    ) -> Option<(ParamPath, Dimension, bool, FieldSpec)> {
         let segs: Vec<&str> = path.iter().map(|p| p.node.as_str()).collect();
         let bad_path = |this: &mut Self, msg: String, span: Span, hint: Option<String>| {
             this.err(
@@ -1349,6 +1397,7 @@ impl Checker {
             },
             dim,
             integer,
+            **fs,
         ))
     }
 

@@ -45,6 +45,31 @@ pub struct FieldSpec {
     pub required: bool,
     /// Its default when not written.
     pub default: Default,
+    /// The values it may take, if the field limits them.
+    pub bounds: Option<Bounds>,
+}
+
+/// The closed interval a numeric field's value must lie in (SI units),
+/// checked where the field is written and on every value a sweep gives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    /// Smallest allowed value.
+    pub min: f64,
+    /// Largest allowed value.
+    pub max: f64,
+    /// What the field does, for the error's hint.
+    pub hint: &'static str,
+}
+
+impl FieldSpec {
+    /// The same field, limited to `[min, max]` (SI); `hint` says what the
+    /// field does so that a user can pick a value.
+    const fn within(self, min: f64, max: f64, hint: &'static str) -> FieldSpec {
+        FieldSpec {
+            bounds: Some(Bounds { min, max, hint }),
+            ..self
+        }
+    }
 }
 
 const fn req(name: &'static str, ty: FieldType) -> FieldSpec {
@@ -53,6 +78,7 @@ const fn req(name: &'static str, ty: FieldType) -> FieldSpec {
         ty,
         required: true,
         default: Default::None,
+        bounds: None,
     }
 }
 
@@ -62,6 +88,7 @@ const fn opt(name: &'static str, ty: FieldType) -> FieldSpec {
         ty,
         required: false,
         default: Default::None,
+        bounds: None,
     }
 }
 
@@ -71,6 +98,7 @@ const fn def(name: &'static str, ty: FieldType, value: f64) -> FieldSpec {
         ty,
         required: false,
         default: Default::Number(value),
+        bounds: None,
     }
 }
 
@@ -84,6 +112,7 @@ const fn choice(
         ty: FieldType::Choice(options),
         required: false,
         default: Default::Name(default),
+        bounds: None,
     }
 }
 
@@ -127,7 +156,18 @@ const HIP_FIELDS: &[FieldSpec] = &[
     opt("acetabular_thickness_variation", Number(D::LENGTH)),
     opt("incongruity", Number(D::LENGTH)),
     // relative spread of the incongruity over the surface (HipParams κ)
-    opt("incongruity_variation", Number(D::NONE)),
+    opt("incongruity_variation", Number(D::NONE)).within(
+        0.0,
+        1.0,
+        "it scales the gap's irregular part against its mean: 0 gives a smooth gap, 1 one that varies as much as its mean (floored at a fifth of it)",
+    ),
+    // the shortest wavelength of the irregular surface and thickness fields
+    // (HipParams sh_max_degree)
+    opt("irregularity_max_degree", Integer).within(
+        2.0,
+        40.0,
+        "the highest spherical-harmonic degree of the specimen's irregular fields; degree l has a wavelength of about 2 pi R / l (8, the default, is about 20 mm on the femoral head)",
+    ),
     // the zonal (conchoid-like) femoral thickness term, a calibrated constant
     opt("femoral_conchoid_amplitude", Number(D::LENGTH)),
     // FE with deformable bone. backed: the cortical shells rest on their
