@@ -105,6 +105,13 @@ const CASES: &[(&str, Mutation, &str)] = &[
         "error: sweep value 64 of `specimen.hip.irregularity_max_degree` is out of range\n --> swept_value_out_of_range.study:7:46\n  |\n7 | sweep specimen.hip.irregularity_max_degree = [8, 16, 64]\n  |                                              ^^^^^^^^^^^ expected a whole number between 2 and 40\n  = hint: the highest spherical-harmonic degree of the specimen's irregular fields; degree l has a wavelength of about 2 pi R / l (8, the default, is about 20 mm on the femoral head)\n\n1 error in swept_value_out_of_range.study\n",
     ),
     (
+        "fit_bound_out_of_range",
+        Mutation::Append(
+            "calibrate kappa {\n    fit specimen.hip.incongruity_variation in [0.2, 1.5]\n    objective = rms\n    measured  = \"film.json\"\n}\n",
+        ),
+        "error: fit bound 1.5 of `specimen.hip.incongruity_variation` is out of range\n --> fit_bound_out_of_range.study:8:5\n  |\n8 |     fit specimen.hip.incongruity_variation in [0.2, 1.5]\n  |     ^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^ expected a number between 0 and 1\n  = hint: it scales the gap's irregular part against its mean: 0 gives a smooth gap, 1 one that varies as much as its mean (floored at a fifth of it)\n\n1 error in fit_bound_out_of_range.study\n",
+    ),
+    (
         "several_errors_at_once",
         Mutation::Append(
             "load run = walking { magnitude = -238 %BW, direction = (0, 0, 1) }\nmesh { cartilage_layers = 2.5 }\nsweep mesh.element_size = [1 mm, 1 mm]\n",

@@ -1099,7 +1099,7 @@ impl Checker {
                 continue;
             }
             let path = target.to_string();
-            let given = Some(("bound", path.as_str()));
+            let given = Some(("fit bound", path.as_str()));
             if !(self.within_bounds(&fs, low, f.span, given)
                 && self.within_bounds(&fs, high, f.span, given))
             {
