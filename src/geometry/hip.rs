@@ -26,8 +26,12 @@
 //! * femoral thickness `t_f(u) = floor(t_f0 + A_z·√5·P2(u·n_f) + τ_f·S_f(u))`
 //!   — the zonal `P2` term about the head axis is the conchoid-like shape
 //! * femoral bone `r_fb = r_fa − t_f`
-//! * gap (incongruity) `g(u) = Δ·(1 − u·u_c)·floor'(1 + κ·S_g(u))` — zero at
-//!   the contact direction `u_c`, so the surfaces touch at one point at rest
+//! * gap (incongruity) `g(u) = Δ·(1 − u·u_c)·floor'(1 + κ·S_g(u)) + D·h(u)²`
+//!   — the first term is zero at the contact direction `u_c`, so the
+//!   surfaces touch at one point at rest; the second, with
+//!   `h = max(0, (u·d_a − cos rim)/(1 − cos rim))` the height above the rim
+//!   towards the acetabular pole `d_a`, deepens the dome (`D`, zero by
+//!   default): a socket that meets the head at its periphery first
 //! * acetabular articular `r_aa = r_fa + g`
 //! * acetabular thickness `t_a(u) = floor(t_a0 + τ_a·S_a(u))`
 //! * acetabular bone `r_ab = r_aa + t_a`
@@ -125,6 +129,10 @@ pub struct HipParams {
     pub incongruity: f64,
     /// `κ`: relative irregular modulation of the gap.
     pub incongruity_variation: f64,
+    /// `D`: extra depth of the acetabular dome over the rim (mm), so that
+    /// the head meets the socket at its periphery first; 0 (default) adds
+    /// nothing.
+    pub dome_incongruity: f64,
     /// Polar angle of the rest contact point from the acetabular pole (deg).
     pub contact_polar_deg: f64,
     /// Azimuth of the rest contact point in the acetabular chart (deg).
@@ -174,6 +182,7 @@ impl Default for HipParams {
             sh_decay: 1.0,
             incongruity: 0.25,
             incongruity_variation: 0.5,
+            dome_incongruity: 0.0,
             contact_polar_deg: 40.0,
             contact_azimuth_deg: 0.0,
             neck_shaft_angle_deg: 130.0,
@@ -266,6 +275,13 @@ impl HipParams {
         }
         in_range("sh_decay", self.sh_decay, 0.0, 10.0, "must be in [0, 10]")?;
         non_negative("incongruity", self.incongruity)?;
+        in_range(
+            "dome_incongruity",
+            self.dome_incongruity,
+            0.0,
+            5.0,
+            "must be in [0, 5] mm",
+        )?;
         in_range(
             "incongruity_variation",
             self.incongruity_variation,
@@ -557,6 +573,9 @@ pub struct SsmFields {
     kappa: f64,
     u_c: [f64; 3],
     s_g: ShField,
+    dome: f64,
+    d_a: [f64; 3],
+    cos_rim: f64,
 }
 
 /// Rounding width of the thickness floor (mm).
@@ -587,6 +606,9 @@ impl SsmFields {
                 p.contact_azimuth_deg.to_radians(),
             ),
             s_g: ShField::random(s ^ 0x6A90_0004, lmin, lmax, dec),
+            dome: p.dome_incongruity,
+            d_a: frame.acetabular_pole,
+            cos_rim: p.rim_deg.to_radians().cos(),
         }
     }
 
@@ -615,7 +637,12 @@ impl SsmFields {
     /// Joint-space gap `g(u) ≥ 0` between the articular surfaces (mm, radial).
     pub fn gap(&self, u: [f64; 3]) -> f64 {
         let m = soft_floor(1.0 + self.kappa * self.s_g.eval(u), 0.2, 0.05);
-        self.delta * (1.0 - dot(u, self.u_c)) * m
+        let polar = self.delta * (1.0 - dot(u, self.u_c)) * m;
+        if self.dome == 0.0 {
+            return polar;
+        }
+        let h = ((dot(u, self.d_a) - self.cos_rim) / (1.0 - self.cos_rim)).max(0.0);
+        polar + self.dome * h * h
     }
 
     /// Radius of one layer along unit direction `u` (mm).
@@ -933,6 +960,44 @@ mod tests {
         let u = f.acetabular_direction(0.7, 4.0);
         let (psi, phi) = f.acetabular_polar(u);
         assert!((psi - 0.7).abs() < 1e-12 && (phi - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn dome_incongruity_deepens_the_dome_and_leaves_the_rim() {
+        let base = HipParams::default();
+        let frame = AnatomicalFrame::from_params(&base);
+        let plain = SsmFields::new(&base, &frame);
+        let domed = SsmFields::new(
+            &HipParams {
+                dome_incongruity: 0.6,
+                ..base.clone()
+            },
+            &frame,
+        );
+        let rim = base.rim_deg.to_radians();
+        let extra = |psi: f64, phi: f64| {
+            let u = frame.acetabular_direction(psi, phi);
+            domed.gap(u) - plain.gap(u)
+        };
+        for phi in [0.0, 1.0, 2.5, 4.0] {
+            // D at the pole, D·h² between, nothing at or beyond the rim
+            assert!((extra(0.0, phi) - 0.6).abs() < 1e-12);
+            let psi = 0.5 * rim;
+            let h = (psi.cos() - rim.cos()) / (1.0 - rim.cos());
+            assert!((extra(psi, phi) - 0.6 * h * h).abs() < 1e-12);
+            assert!(extra(rim, phi).abs() < 1e-12);
+            assert_eq!(extra(rim + 0.2, phi), 0.0);
+        }
+        // off by default, so the calibrated specimen is unchanged
+        assert_eq!(base.dome_incongruity, 0.0);
+        assert!(
+            HipParams {
+                dome_incongruity: -0.1,
+                ..base
+            }
+            .validate()
+            .is_err()
+        );
     }
 
     #[test]

@@ -138,6 +138,7 @@ pub fn hip_params(specimen: &Entity) -> HipParams {
         specimen.number("incongruity_variation")
     );
     set!(femoral_conchoid_amplitude, mm("femoral_conchoid_amplitude"));
+    set!(dome_incongruity, mm("dome_incongruity"));
     set!(
         sh_max_degree,
         specimen
@@ -1700,6 +1701,7 @@ specimen hip = synthetic_hip {
     femoral_conchoid_amplitude = 0.05 mm
     articular_irregularity = 0.1 mm
     irregularity_max_degree = 16
+    dome_incongruity = 0.4 mm
     contact_polar = 35 deg
 }
 variant ssm = subject_specific
@@ -1716,6 +1718,7 @@ load walking = walking { magnitude = 2000 N, direction = (0, 0, 1) }
         assert!((p.articular_irregularity - 0.1).abs() < 1e-12);
         assert!((p.contact_polar_deg - 35.0).abs() < 1e-9);
         assert_eq!(p.sh_max_degree, 16);
+        assert!((p.dome_incongruity - 0.4).abs() < 1e-12);
         assert_eq!(p.femoral_thickness, d.femoral_thickness);
         assert_eq!(p.sh_min_degree, d.sh_min_degree);
     }

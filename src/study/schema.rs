@@ -161,6 +161,13 @@ const HIP_FIELDS: &[FieldSpec] = &[
         1.0,
         "it scales the gap's irregular part against its mean: 0 gives a smooth gap, 1 one that varies as much as its mean (floored at a fifth of it)",
     ),
+    // extra depth of the acetabular dome over the rim (HipParams D): the
+    // head meets the socket at its periphery first
+    opt("dome_incongruity", Number(D::LENGTH)).within(
+        0.0,
+        5e-3,
+        "the acetabular articular surface is deepened towards the dome by this much (zero at the rim), so the head meets the socket at its periphery first",
+    ),
     // the shortest wavelength of the irregular surface and thickness fields
     // (HipParams sh_max_degree)
     opt("irregularity_max_degree", Integer).within(
