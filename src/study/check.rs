@@ -616,7 +616,9 @@ impl Checker {
             _ => ("a number", Box::new(units::format_number)),
         };
         let message = match given {
-            Some((what, path)) => format!("{what} {} of `{path}` is out of range", show(value)),
+            Some((source, path)) => {
+                format!("{source} {} of `{path}` is out of range", show(value))
+            }
             None => format!("`{}` is {}", fs.name, show(value)),
         };
         self.err(
