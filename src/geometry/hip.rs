@@ -31,7 +31,10 @@
 //!   surfaces touch at one point at rest; the second, with
 //!   `h = max(0, (u·d_a − cos rim)/(1 − cos rim))` the height above the rim
 //!   towards the acetabular pole `d_a`, deepens the dome (`D`, zero by
-//!   default): a socket that meets the head at its periphery first
+//!   default): a socket that meets the head at its periphery first; and
+//!   `+ L·max(0, 1 + S_l(u))²/2` (`L`, zero by default), a gap of mean
+//!   about `L` that is closed wherever `S_l ≤ −1`: patches of local first
+//!   contact
 //! * acetabular articular `r_aa = r_fa + g`
 //! * acetabular thickness `t_a(u) = floor(t_a0 + τ_a·S_a(u))`
 //! * acetabular bone `r_ab = r_aa + t_a`
@@ -133,6 +136,9 @@ pub struct HipParams {
     /// the head meets the socket at its periphery first; 0 (default) adds
     /// nothing.
     pub dome_incongruity: f64,
+    /// `L`: mean of a patchy gap that closes only in places (mm), so that
+    /// the loaded zone has local first contacts; 0 (default) adds nothing.
+    pub local_incongruity: f64,
     /// Polar angle of the rest contact point from the acetabular pole (deg).
     pub contact_polar_deg: f64,
     /// Azimuth of the rest contact point in the acetabular chart (deg).
@@ -183,6 +189,7 @@ impl Default for HipParams {
             incongruity: 0.25,
             incongruity_variation: 0.5,
             dome_incongruity: 0.0,
+            local_incongruity: 0.0,
             contact_polar_deg: 40.0,
             contact_azimuth_deg: 0.0,
             neck_shaft_angle_deg: 130.0,
@@ -281,6 +288,13 @@ impl HipParams {
             0.0,
             5.0,
             "must be in [0, 5] mm",
+        )?;
+        in_range(
+            "local_incongruity",
+            self.local_incongruity,
+            0.0,
+            2.0,
+            "must be in [0, 2] mm",
         )?;
         in_range(
             "incongruity_variation",
@@ -576,6 +590,8 @@ pub struct SsmFields {
     dome: f64,
     d_a: [f64; 3],
     cos_rim: f64,
+    local: f64,
+    s_l: ShField,
 }
 
 /// Rounding width of the thickness floor (mm).
@@ -609,6 +625,8 @@ impl SsmFields {
             dome: p.dome_incongruity,
             d_a: frame.acetabular_pole,
             cos_rim: p.rim_deg.to_radians().cos(),
+            local: p.local_incongruity,
+            s_l: ShField::random(s ^ 0x10CA_0005, lmin, lmax, dec),
         }
     }
 
@@ -637,12 +655,16 @@ impl SsmFields {
     /// Joint-space gap `g(u) ≥ 0` between the articular surfaces (mm, radial).
     pub fn gap(&self, u: [f64; 3]) -> f64 {
         let m = soft_floor(1.0 + self.kappa * self.s_g.eval(u), 0.2, 0.05);
-        let polar = self.delta * (1.0 - dot(u, self.u_c)) * m;
-        if self.dome == 0.0 {
-            return polar;
+        let mut g = self.delta * (1.0 - dot(u, self.u_c)) * m;
+        if self.dome != 0.0 {
+            let h = ((dot(u, self.d_a) - self.cos_rim) / (1.0 - self.cos_rim)).max(0.0);
+            g += self.dome * h * h;
         }
-        let h = ((dot(u, self.d_a) - self.cos_rim) / (1.0 - self.cos_rim)).max(0.0);
-        polar + self.dome * h * h
+        if self.local != 0.0 {
+            let s = (1.0 + self.s_l.eval(u)).max(0.0);
+            g += 0.5 * self.local * s * s;
+        }
+        g
     }
 
     /// Radius of one layer along unit direction `u` (mm).
@@ -990,6 +1012,7 @@ mod tests {
         }
         // off by default, so the calibrated specimen is unchanged
         assert_eq!(base.dome_incongruity, 0.0);
+        assert_eq!(base.local_incongruity, 0.0);
         assert!(
             HipParams {
                 dome_incongruity: -0.1,
@@ -998,6 +1021,34 @@ mod tests {
             .validate()
             .is_err()
         );
+    }
+
+    #[test]
+    fn local_incongruity_adds_a_patchy_gap_of_its_mean() {
+        let base = HipParams::default();
+        let frame = AnatomicalFrame::from_params(&base);
+        let plain = SsmFields::new(&base, &frame);
+        let patchy = SsmFields::new(
+            &HipParams {
+                local_incongruity: 0.2,
+                ..base.clone()
+            },
+            &frame,
+        );
+        let dirs = fibonacci_directions(4000);
+        let extra: Vec<f64> = dirs.iter().map(|&u| patchy.gap(u) - plain.gap(u)).collect();
+        let mean = extra.iter().sum::<f64>() / extra.len() as f64;
+        let min = extra.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = extra.iter().copied().fold(0.0, f64::max);
+        // S_l has unit RMS and zero mean, so L(1 + S)^2/2 has mean L; the
+        // floor at S = -1 takes a little off
+        assert!(mean > 0.15 && mean <= 0.2, "mean {mean}");
+        let closed = extra.iter().filter(|&&x| x == 0.0).count();
+        assert!(
+            min == 0.0 && closed > 40,
+            "closed in patches: {closed} of 4000"
+        );
+        assert!(max > 0.5, "and opens elsewhere: max {max}");
     }
 
     #[test]

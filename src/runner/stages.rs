@@ -139,6 +139,7 @@ pub fn hip_params(specimen: &Entity) -> HipParams {
     );
     set!(femoral_conchoid_amplitude, mm("femoral_conchoid_amplitude"));
     set!(dome_incongruity, mm("dome_incongruity"));
+    set!(local_incongruity, mm("local_incongruity"));
     set!(
         sh_max_degree,
         specimen
@@ -1702,6 +1703,7 @@ specimen hip = synthetic_hip {
     articular_irregularity = 0.1 mm
     irregularity_max_degree = 16
     dome_incongruity = 0.4 mm
+    local_incongruity = 0.1 mm
     contact_polar = 35 deg
 }
 variant ssm = subject_specific
@@ -1719,6 +1721,7 @@ load walking = walking { magnitude = 2000 N, direction = (0, 0, 1) }
         assert!((p.contact_polar_deg - 35.0).abs() < 1e-9);
         assert_eq!(p.sh_max_degree, 16);
         assert!((p.dome_incongruity - 0.4).abs() < 1e-12);
+        assert!((p.local_incongruity - 0.1).abs() < 1e-12);
         assert_eq!(p.femoral_thickness, d.femoral_thickness);
         assert_eq!(p.sh_min_degree, d.sh_min_degree);
     }

@@ -168,6 +168,12 @@ const HIP_FIELDS: &[FieldSpec] = &[
         5e-3,
         "the acetabular articular surface is deepened towards the dome by this much (zero at the rim), so the head meets the socket at its periphery first",
     ),
+    // mean of a patchy gap that closes only in places (HipParams L)
+    opt("local_incongruity", Number(D::LENGTH)).within(
+        0.0,
+        2e-3,
+        "a gap of this mean, seeded and irregular, that closes only in places: patches of first contact in the loaded zone",
+    ),
     // the shortest wavelength of the irregular surface and thickness fields
     // (HipParams sh_max_degree)
     opt("irregularity_max_degree", Integer).within(
