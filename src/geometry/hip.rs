@@ -984,23 +984,24 @@ mod tests {
         assert!((psi - 0.7).abs() < 1e-12 && (phi - 4.0).abs() < 1e-12);
     }
 
+    /// The default specimen's frame, and the gap that `edit` adds to the
+    /// default specimen's at each direction.
+    fn added_gap(edit: impl Fn(&mut HipParams)) -> (AnatomicalFrame, impl Fn([f64; 3]) -> f64) {
+        let base = HipParams::default();
+        let mut changed = base.clone();
+        edit(&mut changed);
+        let frame = AnatomicalFrame::from_params(&base);
+        let plain = SsmFields::new(&base, &frame);
+        let changed = SsmFields::new(&changed, &frame);
+        (frame, move |u| changed.gap(u) - plain.gap(u))
+    }
+
     #[test]
     fn dome_incongruity_deepens_the_dome_and_leaves_the_rim() {
         let base = HipParams::default();
-        let frame = AnatomicalFrame::from_params(&base);
-        let plain = SsmFields::new(&base, &frame);
-        let domed = SsmFields::new(
-            &HipParams {
-                dome_incongruity: 0.6,
-                ..base.clone()
-            },
-            &frame,
-        );
+        let (frame, added) = added_gap(|p| p.dome_incongruity = 0.6);
         let rim = base.rim_deg.to_radians();
-        let extra = |psi: f64, phi: f64| {
-            let u = frame.acetabular_direction(psi, phi);
-            domed.gap(u) - plain.gap(u)
-        };
+        let extra = |psi: f64, phi: f64| added(frame.acetabular_direction(psi, phi));
         for phi in [0.0, 1.0, 2.5, 4.0] {
             // D at the pole, D·h² between, nothing at or beyond the rim
             assert!((extra(0.0, phi) - 0.6).abs() < 1e-12);
@@ -1025,18 +1026,8 @@ mod tests {
 
     #[test]
     fn local_incongruity_adds_a_patchy_gap_of_its_mean() {
-        let base = HipParams::default();
-        let frame = AnatomicalFrame::from_params(&base);
-        let plain = SsmFields::new(&base, &frame);
-        let patchy = SsmFields::new(
-            &HipParams {
-                local_incongruity: 0.2,
-                ..base.clone()
-            },
-            &frame,
-        );
-        let dirs = fibonacci_directions(4000);
-        let extra: Vec<f64> = dirs.iter().map(|&u| patchy.gap(u) - plain.gap(u)).collect();
+        let (_, added) = added_gap(|p| p.local_incongruity = 0.2);
+        let extra: Vec<f64> = fibonacci_directions(4000).into_iter().map(added).collect();
         let mean = extra.iter().sum::<f64>() / extra.len() as f64;
         let min = extra.iter().copied().fold(f64::INFINITY, f64::min);
         let max = extra.iter().copied().fold(0.0, f64::max);
