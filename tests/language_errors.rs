@@ -100,6 +100,14 @@ const CASES: &[(&str, Mutation, &str)] = &[
         "error: `incongruity_variation` is 1.5\n --> incongruity_variation_out_of_range.study:4:108\n  |\n4 | specimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N, incongruity_variation = 1.5 }\n  |                                                                                                            ^^^ expected a number between 0 and 1\n  = hint: it scales the gap's irregular part against its mean: 0 gives a smooth gap, 1 one that varies as much as its mean (floored at a fifth of it)\n\n1 error in incongruity_variation_out_of_range.study\n",
     ),
     (
+        "negative_incongruity",
+        Mutation::Replace(
+            "body_weight = 836 N }",
+            "body_weight = 836 N, incongruity = -0.1 mm }",
+        ),
+        "error: `incongruity` is -0.1 mm\n --> negative_incongruity.study:4:98\n  |\n4 | specimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N, incongruity = -0.1 mm }\n  |                                                                                                  ^^^^^^^ expected a value between 0 mm and 5 mm\n  = hint: the joint space's polar growth away from the rest contact point (0.25 mm by default); 0 makes the surfaces congruent\n\n1 error in negative_incongruity.study\n",
+    ),
+    (
         "swept_value_out_of_range",
         Mutation::Append("sweep specimen.hip.irregularity_max_degree = [8, 16, 64]\n"),
         "error: sweep value 64 of `specimen.hip.irregularity_max_degree` is out of range\n --> swept_value_out_of_range.study:7:46\n  |\n7 | sweep specimen.hip.irregularity_max_degree = [8, 16, 64]\n  |                                              ^^^^^^^^^^^ expected a whole number between 2 and 40\n  = hint: the highest spherical-harmonic degree of the specimen's irregular fields; degree l has a wavelength of about 2 pi R / l (8, the default, is about 20 mm on the femoral head)\n\n1 error in swept_value_out_of_range.study\n",
@@ -124,6 +132,17 @@ const CASES: &[(&str, Mutation, &str)] = &[
 fn the_valid_study_checks() {
     let s = check_source(VALID).expect("valid");
     assert_eq!(s.name, "demo");
+}
+
+/// A field whose range starts at 0 takes 0 (it turns the effect off).
+#[test]
+fn a_zero_amplitude_checks() {
+    let zero = VALID.replace(
+        "body_weight = 836 N }",
+        "body_weight = 836 N, articular_irregularity = 0 mm, incongruity = 0 mm }",
+    );
+    assert_ne!(zero, VALID);
+    check_source(&zero).expect("zero amplitudes are valid");
 }
 
 #[test]

@@ -608,12 +608,14 @@ impl Checker {
         if (b.min..=b.max).contains(&value) {
             return true;
         }
-        let (what, show): (&str, Box<dyn Fn(f64) -> String>) = match fs.ty {
-            FieldType::Number(d) if d != Dimension::NONE => {
-                ("a value", Box::new(move |x| units::format_si(x, d)))
-            }
-            FieldType::Integer => ("a whole number", Box::new(units::format_number)),
-            _ => ("a number", Box::new(units::format_number)),
+        let what = match fs.ty {
+            FieldType::Number(d) if d != Dimension::NONE => "a value",
+            FieldType::Integer => "a whole number",
+            _ => "a number",
+        };
+        let show = |x: f64| match fs.ty {
+            FieldType::Number(d) if d != Dimension::NONE => units::format_si(x, d),
+            _ => units::format_number(x),
         };
         let message = match given {
             Some((source, path)) => {
@@ -667,8 +669,8 @@ impl Checker {
                     return Some((format!("{key}_bw"), Param::Number(value, Dimension::NONE)));
                 }
 
-                if !(value > 0.0 || (value >= 0.0 && may_be_zero(fs.name)))
-                    && dim != Dimension::NONE
+                // a field with a range is checked against it instead
+                if fs.bounds.is_none() && dim != Dimension::NONE && (value.is_nan() || value <= 0.0)
                 {
                     self.err(
                         Diagnostic::new(format!("`{}` must be positive", fs.name), v.span)
@@ -1091,7 +1093,7 @@ impl Checker {
                 ok = false;
                 continue;
             }
-            if dim != Dimension::NONE && !may_be_zero(&target.field) && low <= 0.0 {
+            if fs.bounds.is_none() && dim != Dimension::NONE && low <= 0.0 {
                 self.err(
                     Diagnostic::new(format!("`{}` must be positive", target.field), f.span)
                         .expected(format!("bounds greater than zero ({})", dim.name()))
@@ -1931,10 +1933,6 @@ fn inert_reason(e: &Entity, field: &str, fitted: &[String]) -> Option<String> {
 
 fn study_block_present(name: &str) -> bool {
     !name.is_empty()
-}
-
-fn may_be_zero(field: &str) -> bool {
-    field.contains("irregularity") || field.contains("incongruity") || field.contains("variation")
 }
 
 fn fill_defaults(params: &mut BTreeMap<String, Param>, fields: &[FieldSpec]) {

@@ -151,10 +151,28 @@ const HIP_FIELDS: &[FieldSpec] = &[
     opt("femoral_articular_radius", Number(D::LENGTH)),
     opt("femoral_thickness", Number(D::LENGTH)),
     opt("acetabular_thickness", Number(D::LENGTH)),
-    opt("articular_irregularity", Number(D::LENGTH)),
-    opt("femoral_thickness_variation", Number(D::LENGTH)),
-    opt("acetabular_thickness_variation", Number(D::LENGTH)),
-    opt("incongruity", Number(D::LENGTH)),
+    // the seeded fields' amplitudes (HipParams ε, τ_f, τ_a, Δ): 0 turns a
+    // field off; the ranges stay well inside the 1.3 mm layers
+    opt("articular_irregularity", Number(D::LENGTH)).within(
+        0.0,
+        1e-3,
+        "the RMS roughness shared by both articular surfaces (0.05 mm by default); 0 makes them smooth",
+    ),
+    opt("femoral_thickness_variation", Number(D::LENGTH)).within(
+        0.0,
+        2e-3,
+        "the RMS of the femoral cartilage's irregular thickness variation (a calibrated constant); 0 gives an even layer",
+    ),
+    opt("acetabular_thickness_variation", Number(D::LENGTH)).within(
+        0.0,
+        2e-3,
+        "the RMS of the acetabular cartilage's thickness variation (a calibrated constant); 0 gives an even layer",
+    ),
+    opt("incongruity", Number(D::LENGTH)).within(
+        0.0,
+        5e-3,
+        "the joint space's polar growth away from the rest contact point (0.25 mm by default); 0 makes the surfaces congruent",
+    ),
     // relative spread of the incongruity over the surface (HipParams κ)
     opt("incongruity_variation", Number(D::NONE)).within(
         0.0,
