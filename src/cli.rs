@@ -372,14 +372,13 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
     if !run_calibrations(file, &s, &pipeline, &opts, &path, &mut messages) {
         failed = true;
     }
-    let cache = runner::cache::Cache::new(&opts.cache_dir);
     // The outputs are built on a pool of `--jobs` threads; each part is
     // collected in case order, so the files do not depend on scheduling.
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs.max(1))
         .build()
         .map_err(|e| format!("error: could not start {} worker threads: {e}", opts.jobs))?;
-    let fields = pool.install(|| report::hip::hip_pressure_fields(&report, &cache));
+    let fields = pool.install(|| report::hip::hip_pressure_fields(&report));
     if !fields.is_empty() {
         let (scenes, pictures) = pool.install(|| {
             rayon::join(
@@ -395,7 +394,7 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
             }
         }
     }
-    let knee = report::knee::knee_cases(&report, &cache);
+    let knee = report::knee::knee_cases(&report);
     knee_outputs(&s.name, &knee, &path, &mut messages);
     pool.install(|| paraview_outputs(&path, &fields, &knee));
     record::write_mcap(&path, &messages)

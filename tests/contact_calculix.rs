@@ -713,6 +713,9 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
 ///    facet normals, ~3° apart on this 2.5 mm mesh of a 26 mm sphere, and
 ///    the tangential 5 % of 3.7 MPa shears the 1.3 mm layer by ~0.02 mm
 ///    (the spherical-cap test, facet normals in both, agrees to 0.015 %).
+///    With facet normals in arthro's hip too (a scratch build, 2026-12-20)
+///    the largest difference halves, to 0.016 mm (6.6 %); the rest is not
+///    isolated (docs item 15).
 /// 2. *The study's incompressible cartilage*: arthro's mean-dilatation hex
 ///    against ccx's incompatible-mode C3D8I (ccx has no mean-dilatation or
 ///    hybrid hex8; its fully integrated C3D8 locks volumetrically here,

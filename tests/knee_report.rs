@@ -169,8 +169,7 @@ fn knee_outputs_from_the_cache() {
         cache_dir: cache_dir.path().to_path_buf(),
     };
     let report = runner::run(&study, &SyntheticKnee, &opts).unwrap();
-    let cache = runner::cache::Cache::new(cache_dir.path());
-    let cases = knee::knee_cases(&report, &cache);
+    let cases = knee::knee_cases(&report);
     assert_eq!(cases.len(), 12);
     assert_eq!(cases[0].case, "intact/flex0");
     let unsolved: Vec<&str> = cases
@@ -219,7 +218,7 @@ fn knee_outputs_from_the_cache() {
             .filter(|c| c.case.name != "pin/flex30")
             .all(|c| c.stages.iter().all(|s| s.status == runner::Status::Hit))
     );
-    let cases2 = knee::knee_cases(&again, &cache);
+    let cases2 = knee::knee_cases(&again);
     assert_eq!(cases2, cases);
     assert_eq!(draw(&cases2, "b"), first);
     let chart = knee::knee_area_bars(&study.name, &cases);

@@ -12,7 +12,6 @@
 use crate::fe::element::HEX8_FACES;
 use crate::measure::Stage;
 use crate::report::figures::{BarChart, MapFigure, MapPanel, project_cup};
-use crate::runner::cache::{Cache, Lookup};
 use crate::runner::key::Key;
 use crate::runner::stages::HipMeshPayload;
 use crate::runner::{CaseResult, RunReport};
@@ -58,12 +57,12 @@ struct SolvePictureData {
     displacements_mm: Vec<[f64; 3]>,
 }
 
-/// Pressure fields of every hip case whose FE solve has a result in
-/// `cache` (cases without one are left out). Reads the mesh and solve
-/// products through the cache's checksums; a missing or corrupt entry
-/// leaves the case out. Meshes and cases are decoded in parallel on the
-/// current rayon pool; the result keeps the report's case order.
-pub fn hip_pressure_fields(report: &RunReport, cache: &Cache) -> Vec<HipPressureField> {
+/// Pressure fields of every hip case whose FE solve succeeded in `report`
+/// (cases without one are left out), from the mesh and solve products the
+/// run already read and checksummed; an undecodable product leaves the
+/// case out. Meshes and cases are decoded in parallel on the current rayon
+/// pool; the result keeps the report's case order.
+pub fn hip_pressure_fields(report: &RunReport) -> Vec<HipPressureField> {
     let keyed: Vec<(&CaseResult, Key, Key)> = report
         .cases
         .iter()
@@ -81,19 +80,13 @@ pub fn hip_pressure_fields(report: &RunReport, cache: &Cache) -> Vec<HipPressure
     let mesh_keys: BTreeSet<Key> = keyed.iter().map(|&(_, mk, _)| mk).collect();
     let meshes: BTreeMap<Key, HipMeshPayload> = mesh_keys
         .into_par_iter()
-        .filter_map(|mk| match cache.get(Stage::Mesh.name(), &mk) {
-            Lookup::Hit(e) => Some((mk, serde_json::from_slice(&e.payload).ok()?)),
-            _ => None,
-        })
+        .filter_map(|mk| Some((mk, serde_json::from_slice(report.product(&mk)?).ok()?)))
         .collect();
     keyed
         .par_iter()
         .filter_map(|&(c, mk, sk)| {
             let mesh = meshes.get(&mk)?;
-            let Lookup::Hit(solve) = cache.get(Stage::Solve.name(), &sk) else {
-                return None;
-            };
-            let solve: SolvePictureData = serde_json::from_slice(&solve.payload).ok()?;
+            let solve: SolvePictureData = serde_json::from_slice(report.product(&sk)?).ok()?;
             pressure_field(c, mesh, &solve)
         })
         .collect()

@@ -15,7 +15,6 @@
 use crate::measure::{Metrics, Stage};
 use crate::report::figures::{BarChart, MapFigure, MapPanel, grid_panel};
 use crate::runner::RunReport;
-use crate::runner::cache::{Cache, Lookup};
 use crate::runner::knee::{KneePayload, KneeRecipe};
 
 /// One knee case of a run with what its figures need (SI as in the
@@ -49,10 +48,10 @@ pub fn midline_x(recipe: &KneeRecipe) -> f64 {
 }
 
 /// Every knee case of `report` (specimen `synthetic_knee`), in case order,
-/// with its solve payload read from `cache` when the solve succeeded. A
-/// missing, corrupt or undecodable entry gives `payload: None`; nothing
-/// here panics on cache content.
-pub fn knee_cases(report: &RunReport, cache: &Cache) -> Vec<KneeCase> {
+/// with its solve payload (from the run's products) when the solve
+/// succeeded. An undecodable payload gives `payload: None`; nothing here
+/// panics on its content.
+pub fn knee_cases(report: &RunReport) -> Vec<KneeCase> {
     let mut out = Vec::new();
     for c in &report.cases {
         if c.case.specimen.kind != "synthetic_knee" {
@@ -62,10 +61,7 @@ pub fn knee_cases(report: &RunReport, cache: &Cache) -> Vec<KneeCase> {
         let payload = rec
             .filter(|r| r.status.ok())
             .and_then(|r| r.key)
-            .and_then(|key| match cache.get(Stage::Solve.name(), &key) {
-                Lookup::Hit(entry) => KneePayload::decode(&entry.payload).ok(),
-                _ => None,
-            });
+            .and_then(|key| KneePayload::decode(report.product(&key)?).ok());
         let recipe = rec.and_then(|r| serde_json::from_value::<KneeRecipe>(r.params.clone()).ok());
         out.push(KneeCase {
             case: c.case.name.clone(),

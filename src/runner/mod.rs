@@ -253,6 +253,9 @@ impl Default for RunOptions {
 pub struct RunReport {
     /// Case results in case order.
     pub cases: Vec<CaseResult>,
+    /// The payloads of the mesh and solve stages that succeeded, by key
+    /// (read and checksummed once, by the run), for the reports.
+    pub products: BTreeMap<Key, std::sync::Arc<Vec<u8>>>,
     /// Warnings (corrupt cache entries, cache write failures).
     pub warnings: Vec<String>,
     /// Total wall time, seconds.
@@ -260,6 +263,12 @@ pub struct RunReport {
 }
 
 impl RunReport {
+    /// The payload of the stage with `key`, if it ran or was read from the
+    /// cache successfully in this run (meshes and solves).
+    pub fn product(&self, key: &Key) -> Option<&[u8]> {
+        self.products.get(key).map(|p| p.as_slice())
+    }
+
     /// Count of stages by status name; a stage shared by several cases
     /// (same key) counts once.
     pub fn counts(&self) -> BTreeMap<&'static str, usize> {
@@ -489,15 +498,25 @@ pub fn run(
                 .collect()
         });
         done.extend(results);
-        // Payloads are only needed by the next level.
-        for d in done.values_mut() {
-            if let Some(meta) = &d.meta
-                && meta.stage != level.name()
-            {
-                d.payload = None;
+        // A geometry is only needed by the mesh level; meshes and solves
+        // are kept for the reports (`RunReport::product`), so that these
+        // read nothing from the cache again.
+        if level != Stage::Geometry {
+            for d in done.values_mut() {
+                if d.meta
+                    .as_ref()
+                    .is_some_and(|m| m.stage == Stage::Geometry.name())
+                {
+                    d.payload = None;
+                }
             }
         }
     }
+    let products: BTreeMap<Key, std::sync::Arc<Vec<u8>>> = done
+        .iter()
+        .filter(|(_, d)| d.status.ok())
+        .filter_map(|(k, d)| Some((*k, d.payload.clone()?)))
+        .collect();
     bar.finish_and_clear();
 
     let mut counted: std::collections::BTreeSet<Key> = std::collections::BTreeSet::new();
@@ -556,6 +575,7 @@ pub fn run(
     }
     Ok(RunReport {
         cases: results,
+        products,
         warnings: warnings.into_inner().unwrap_or_default(),
         seconds: started.elapsed().as_secs_f64(),
     })
