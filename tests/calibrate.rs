@@ -225,7 +225,10 @@ fn calibrate_statement_errors() {
     assert!(all.contains("bad bounds"), "{all}");
     assert!(all.contains("missing unit"), "{all}");
     assert!(all.contains("unknown objective"), "{all}");
-    assert!(all.contains("`K` must be positive"), "{all}");
+    assert!(
+        all.contains("fit bound 0 MPa of `material.cartilage.K` must be positive"),
+        "{all}"
+    );
     assert!(all.contains("bad case pattern"), "{all}");
     assert!(all.contains("field `measured` given twice"), "{all}");
     assert!(errs.len() >= 7, "{all}");

@@ -108,6 +108,11 @@ const CASES: &[(&str, Mutation, &str)] = &[
         "error: `incongruity` is -0.1 mm\n --> negative_incongruity.study:4:98\n  |\n4 | specimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N, incongruity = -0.1 mm }\n  |                                                                                                  ^^^^^^^ expected a value between 0 mm and 5 mm\n  = hint: the joint space's polar growth away from the rest contact point (0.25 mm by default); 0 makes the surfaces congruent\n\n1 error in negative_incongruity.study\n",
     ),
     (
+        "negative_swept_length",
+        Mutation::Append("sweep mesh.element_size = [-1 mm, 2 mm]\n"),
+        "error: sweep value -1 mm of `mesh.element_size` must be positive\n --> negative_swept_length.study:7:27\n  |\n7 | sweep mesh.element_size = [-1 mm, 2 mm]\n  |                           ^^^^^^^^^^^^^ expected a length greater than zero\n  = hint: lengths, forces and moduli are magnitudes\n\n1 error in negative_swept_length.study\n",
+    ),
+    (
         "swept_value_out_of_range",
         Mutation::Append("sweep specimen.hip.irregularity_max_degree = [8, 16, 64]\n"),
         "error: sweep value 64 of `specimen.hip.irregularity_max_degree` is out of range\n --> swept_value_out_of_range.study:7:46\n  |\n7 | sweep specimen.hip.irregularity_max_degree = [8, 16, 64]\n  |                                              ^^^^^^^^^^^ expected a whole number between 2 and 40\n  = hint: the highest spherical-harmonic degree of the specimen's irregular fields; degree l has a wavelength of about 2 pi R / l (8, the default, is about 20 mm on the femoral head)\n\n1 error in swept_value_out_of_range.study\n",
@@ -143,6 +148,26 @@ fn a_zero_amplitude_checks() {
     );
     assert_ne!(zero, VALID);
     check_source(&zero).expect("zero amplitudes are valid");
+}
+
+/// Angles and signed lengths are not magnitudes: a flexion of 0 deg (the
+/// default), a hole on the other side of the centre line and a flush plug
+/// check.
+#[test]
+fn zero_and_negative_angles_and_offsets_check() {
+    let src = std::fs::read_to_string("studies/day2024_knee.study").unwrap();
+    let edited = src
+        .replacen("force = 500 N }", "force = 500 N, flexion = 0 deg }", 1)
+        .replacen("offset = 6.5 mm", "offset = -6.5 mm", 1)
+        .replacen(
+            "length = 10 mm, material = steel",
+            "length = 10 mm, recess = 0 mm, material = steel",
+            1,
+        );
+    assert_eq!(edited.matches("flexion = 0 deg").count(), 1);
+    assert_eq!(edited.matches("offset = -6.5 mm").count(), 1);
+    assert_eq!(edited.matches("recess = 0 mm").count(), 1);
+    check_source(&edited).expect("a zero flexion, a negative offset and a flush pin are valid");
 }
 
 #[test]

@@ -592,10 +592,12 @@ impl Checker {
         }
     }
 
-    /// Is `value` inside the field's bounds (if it has any)? Reports the
-    /// error at `span` when not; `given` says where a value that is not the
-    /// field's own comes from (`("sweep value", "specimen.hip.x")`).
-    fn within_bounds(
+    /// Is `value` allowed for the field: inside its bounds if it has any,
+    /// else, for a dimensioned number (a length, force, modulus), greater
+    /// than zero? Reports the error at `span` when not; `given` says where a
+    /// value that is not the field's own comes from (`("sweep value",
+    /// "specimen.hip.x")`).
+    fn value_allowed(
         &mut self,
         fs: &FieldSpec,
         value: f64,
@@ -603,7 +605,25 @@ impl Checker {
         given: Option<(&str, &str)>,
     ) -> bool {
         let Some(b) = fs.bounds else {
-            return true;
+            let FieldType::Number(dim) = fs.ty else {
+                return true;
+            };
+            if dim == Dimension::NONE || value > 0.0 {
+                return true;
+            }
+            let message = match given {
+                Some((source, path)) => format!(
+                    "{source} {} of `{path}` must be positive",
+                    units::format_si(value, dim)
+                ),
+                None => format!("`{}` must be positive", fs.name),
+            };
+            self.err(
+                Diagnostic::new(message, span)
+                    .expected(format!("expected {} greater than zero", dim.name()))
+                    .hint("lengths, forces and moduli are magnitudes"),
+            );
+            return false;
         };
         if (b.min..=b.max).contains(&value) {
             return true;
@@ -669,17 +689,7 @@ impl Checker {
                     return Some((format!("{key}_bw"), Param::Number(value, Dimension::NONE)));
                 }
 
-                // a field with a range is checked against it instead
-                if fs.bounds.is_none() && dim != Dimension::NONE && (value.is_nan() || value <= 0.0)
-                {
-                    self.err(
-                        Diagnostic::new(format!("`{}` must be positive", fs.name), v.span)
-                            .expected(format!("expected {} greater than zero", dim.name()))
-                            .hint("lengths, forces and moduli are magnitudes"),
-                    );
-                    return None;
-                }
-                if !self.within_bounds(fs, value, v.span, None) {
+                if !self.value_allowed(fs, value, v.span, None) {
                     return None;
                 }
                 Some((key, Param::Number(value, dim)))
@@ -701,7 +711,7 @@ impl Checker {
                     );
                     return None;
                 }
-                if !self.within_bounds(fs, value, v.span, None) {
+                if !self.value_allowed(fs, value, v.span, None) {
                     return None;
                 }
                 Some((key, Param::Number(value, Dimension::NONE)))
@@ -822,7 +832,7 @@ impl Checker {
         let path = target.to_string();
         let mut inside = true;
         for (x, _) in &values {
-            inside &= self.within_bounds(&fs, *x, s.values.span, Some(("sweep value", &path)));
+            inside &= self.value_allowed(&fs, *x, s.values.span, Some(("sweep value", &path)));
         }
         if !inside {
             return None;
@@ -1093,19 +1103,10 @@ impl Checker {
                 ok = false;
                 continue;
             }
-            if fs.bounds.is_none() && dim != Dimension::NONE && low <= 0.0 {
-                self.err(
-                    Diagnostic::new(format!("`{}` must be positive", target.field), f.span)
-                        .expected(format!("bounds greater than zero ({})", dim.name()))
-                        .hint("lengths, forces and moduli are magnitudes"),
-                );
-                ok = false;
-                continue;
-            }
             let path = target.to_string();
             let given = Some(("fit bound", path.as_str()));
-            if !(self.within_bounds(&fs, low, f.span, given)
-                && self.within_bounds(&fs, high, f.span, given))
+            if !(self.value_allowed(&fs, low, f.span, given)
+                && self.value_allowed(&fs, high, f.span, given))
             {
                 ok = false;
                 continue;

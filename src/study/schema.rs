@@ -65,8 +65,13 @@ impl FieldSpec {
     /// The same field, limited to `[min, max]` (SI); `hint` says what the
     /// field does so that a user can pick a value.
     const fn within(self, min: f64, max: f64, hint: &'static str) -> FieldSpec {
+        self.bounded(Bounds { min, max, hint })
+    }
+
+    /// The same field, limited to `b` (a range several fields share).
+    const fn bounded(self, b: Bounds) -> FieldSpec {
         FieldSpec {
-            bounds: Some(Bounds { min, max, hint }),
+            bounds: Some(b),
             ..self
         }
     }
@@ -207,24 +212,81 @@ const HIP_FIELDS: &[FieldSpec] = &[
     // past the cartilage (femoral down to `femoral_shell_extent` about the
     // head axis, acetabular across fossa and notch) and held only there
     choice("bone_support", &["backed", "hollow"], "backed"),
-    opt("femoral_shell_extent", Number(D::ANGLE)),
+    // its lower end is the cartilage coverage (a rule of the checker)
+    opt("femoral_shell_extent", Number(D::ANGLE)).within(
+        10.0 * DEG,
+        180.0 * DEG,
+        "the hollow femoral shell runs from the cartilage down the head to the neck, about the head axis (140 deg in the bundled studies)",
+    ),
     opt("femoral_cortical_thickness", Number(D::LENGTH)),
     opt("acetabular_cortical_thickness", Number(D::LENGTH)),
-    opt("contact_polar", Number(D::ANGLE)),
-    opt("contact_azimuth", Number(D::ANGLE)),
-    opt("femoral_coverage", Number(D::ANGLE)),
-    opt("acetabular_inclination", Number(D::ANGLE)),
-    opt("acetabular_anteversion", Number(D::ANGLE)),
-    opt("rim", Number(D::ANGLE)),
-    opt("fossa", Number(D::ANGLE)),
-    opt("notch_width", Number(D::ANGLE)),
+    // the angles: the geometry's own ranges (`HipParams::validate`), so that
+    // a bad one is reported at its place in the study
+    opt("contact_polar", Number(D::ANGLE)).within(
+        0.0,
+        90.0 * DEG,
+        "the rest contact point's angle from the acetabular pole (40 deg by default)",
+    ),
+    opt("contact_azimuth", Number(D::ANGLE)).within(
+        -360.0 * DEG,
+        360.0 * DEG,
+        "the rest contact point's azimuth about the acetabular pole (0 deg by default)",
+    ),
+    opt("femoral_coverage", Number(D::ANGLE)).within(
+        10.0 * DEG,
+        150.0 * DEG,
+        "the femoral cartilage cap's half-angle about the head axis (115 deg by default)",
+    ),
+    opt("acetabular_inclination", Number(D::ANGLE)).within(
+        0.0,
+        90.0 * DEG,
+        "the acetabular opening axis's angle from vertical (45 deg by default)",
+    ),
+    opt("acetabular_anteversion", Number(D::ANGLE)).within(
+        -60.0 * DEG,
+        60.0 * DEG,
+        "the acetabular opening's anteversion, negative for retroversion (20 deg by default)",
+    ),
+    opt("rim", Number(D::ANGLE)).within(
+        10.0 * DEG,
+        140.0 * DEG,
+        "the acetabular cartilage rim's angle from the pole (85 deg by default)",
+    ),
+    opt("fossa", Number(D::ANGLE)).within(
+        0.0,
+        120.0 * DEG,
+        "the fossa boundary's mean angle from the pole (36 deg by default)",
+    ),
+    opt("notch_width", Number(D::ANGLE)).within(
+        0.0,
+        300.0 * DEG,
+        "the inferior acetabular notch's full azimuthal width (50 deg by default)",
+    ),
 ];
+
+/// A knee hole's medio-lateral offset from the condyle centre line (signed;
+/// the geometry also keeps the hole inside the condyle).
+const OFFSET: Bounds = Bounds {
+    min: -25e-3,
+    max: 25e-3,
+    hint: "the hole's medio-lateral offset from the condyle centre line, +x (0 mm by default); the hole must stay on the condyle",
+};
+
+/// One degree in radians (angles are stored in SI).
+const DEG: f64 = std::f64::consts::PI / 180.0;
+
+/// Knee flexion: the range the femur is placed over (`place_femur`).
+const FLEXION: Bounds = Bounds {
+    min: -30.0 * DEG,
+    max: 110.0 * DEG,
+    hint: "the knee's flexion angle, negative for hyperextension (0 deg by default)",
+};
 
 const LOAD_FIELDS: &[FieldSpec] = &[
     opt("force", Vector(D::FORCE)),
     opt("magnitude", Number(D::FORCE)),
     opt("direction", Vector(D::NONE)),
-    opt("flexion", Number(D::ANGLE)),
+    opt("flexion", Number(D::ANGLE)).bounded(FLEXION),
 ];
 
 const VARIANT_THICKNESS: &[FieldSpec] = &[opt("thickness", Number(D::LENGTH))];
@@ -235,39 +297,51 @@ const KNEE_FIELDS: &[FieldSpec] = &[
     def("bone_k", Number(D::PRESSURE), 100.5e6),
     def("bone_nu", Number(D::NONE), 0.3),
     opt("rigid_bone", Flag),
-    opt("placement_gap", Number(D::LENGTH)),
+    opt("placement_gap", Number(D::LENGTH)).within(
+        0.0,
+        5e-3,
+        "the gap the femur is placed at above the plateau before it is loaded (0.05 mm by default)",
+    ),
 ];
 
 /// Where a knee hole is and how big (the fill fields follow per kind).
 const HOLE_FIELDS: &[FieldSpec] = &[
     choice("condyle", &["medial", "lateral"], "medial"),
-    def("offset", Number(D::LENGTH), 0.0),
-    opt("site_flexion", Number(D::ANGLE)),
+    def("offset", Number(D::LENGTH), 0.0).bounded(OFFSET),
+    opt("site_flexion", Number(D::ANGLE)).bounded(FLEXION),
     def("diameter", Number(D::LENGTH), 6.35e-3),
     def("depth", Number(D::LENGTH), 10e-3),
 ];
 
 const GRAFT_FIELDS: &[FieldSpec] = &[
     choice("condyle", &["medial", "lateral"], "medial"),
-    def("offset", Number(D::LENGTH), 0.0),
-    opt("site_flexion", Number(D::ANGLE)),
+    def("offset", Number(D::LENGTH), 0.0).bounded(OFFSET),
+    opt("site_flexion", Number(D::ANGLE)).bounded(FLEXION),
     def("diameter", Number(D::LENGTH), 6.35e-3),
     def("depth", Number(D::LENGTH), 10e-3),
     def("length", Number(D::LENGTH), 10e-3),
     // default: seated on the hole bottom, recess = depth − length
-    opt("recess", Number(D::LENGTH)),
+    opt("recess", Number(D::LENGTH)).within(
+        0.0,
+        50e-3,
+        "how far below flush the plug's top sits (0 = flush; default: seated on the hole bottom, depth − length)",
+    ),
     def("bvtv", Number(D::NONE), 0.646),
 ];
 
 const PIN_FIELDS: &[FieldSpec] = &[
     choice("condyle", &["medial", "lateral"], "medial"),
-    def("offset", Number(D::LENGTH), 0.0),
-    opt("site_flexion", Number(D::ANGLE)),
+    def("offset", Number(D::LENGTH), 0.0).bounded(OFFSET),
+    opt("site_flexion", Number(D::ANGLE)).bounded(FLEXION),
     def("diameter", Number(D::LENGTH), 6.35e-3),
     def("depth", Number(D::LENGTH), 10e-3),
     def("length", Number(D::LENGTH), 10e-3),
     // default: seated on the hole bottom, recess = depth − length
-    opt("recess", Number(D::LENGTH)),
+    opt("recess", Number(D::LENGTH)).within(
+        0.0,
+        50e-3,
+        "how far below flush the plug's top sits (0 = flush; default: seated on the hole bottom, depth − length)",
+    ),
     choice("material", &["steel", "rigid"], "steel"),
 ];
 
@@ -441,7 +515,7 @@ pub const BLOCKS: &[BlockSpec] = &[
                 doc: "knee: axial force on the femur at a flexion angle",
                 fields: &[
                     req("force", Number(D::FORCE)),
-                    def("flexion", Number(D::ANGLE), 0.0),
+                    def("flexion", Number(D::ANGLE), 0.0).bounded(FLEXION),
                 ],
             },
             KindSpec {
@@ -527,5 +601,56 @@ pub fn applies_to(keyword: &str, kind: &str) -> &'static [&'static str] {
         }
         ("variant", _) | ("load", _) => &["synthetic_hip"],
         _ => &[],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An angle may be zero or negative (a flexion of 0 deg, a retroverted
+    /// socket), so the checker's "greater than zero" rule for dimensioned
+    /// numbers must never judge one: every angle field carries its range.
+    #[test]
+    fn every_angle_field_has_a_range() {
+        let mut angles = 0;
+        for b in BLOCKS {
+            for k in b.kinds {
+                for f in k.fields {
+                    if f.ty == FieldType::Number(Dimension::ANGLE) {
+                        angles += 1;
+                        let r = f
+                            .bounds
+                            .unwrap_or_else(|| panic!("{} has no range", f.name));
+                        assert!(r.min < r.max, "{}", f.name);
+                        if let Default::Number(d) = f.default {
+                            assert!((r.min..=r.max).contains(&d), "{} default", f.name);
+                        }
+                    }
+                }
+            }
+        }
+        assert!(angles >= 12, "{angles} angle fields");
+    }
+
+    /// Writing a field's default must check: a dimensioned default of 0
+    /// or below needs a range that contains it (else "must be positive").
+    #[test]
+    fn every_default_can_be_written() {
+        for b in BLOCKS {
+            for k in b.kinds {
+                for f in k.fields {
+                    if let (FieldType::Number(dim), Default::Number(d)) = (f.ty, f.default)
+                        && dim != Dimension::NONE
+                        && d <= 0.0
+                    {
+                        let r = f
+                            .bounds
+                            .unwrap_or_else(|| panic!("{} has no range", f.name));
+                        assert!((r.min..=r.max).contains(&d), "{}", f.name);
+                    }
+                }
+            }
+        }
     }
 }
