@@ -113,6 +113,11 @@ const CASES: &[(&str, Mutation, &str)] = &[
         "error: sweep value -1 mm of `mesh.element_size` must be positive\n --> negative_swept_length.study:7:27\n  |\n7 | sweep mesh.element_size = [-1 mm, 2 mm]\n  |                           ^^^^^^^^^^^^^ expected a length greater than zero\n  = hint: lengths, forces and moduli are magnitudes\n\n1 error in negative_swept_length.study\n",
     ),
     (
+        "swept_shell_extent_inside_cartilage",
+        Mutation::Append("sweep specimen.hip.femoral_shell_extent = [140 deg, 100 deg]\n"),
+        "error: sweep value 100 deg of `specimen.hip.femoral_shell_extent` is out of range\n --> swept_shell_extent_inside_cartilage.study:7:43\n  |\n7 | sweep specimen.hip.femoral_shell_extent = [140 deg, 100 deg]\n  |                                           ^^^^^^^^^^^^^^^^^^ expected an angle between the femoral cartilage coverage (115.0 deg) and 180 deg\n  = hint: the hollow femoral shell runs from the cartilage down the head to the neck, e.g. `femoral_shell_extent = 140 deg`\n\n1 error in swept_shell_extent_inside_cartilage.study\n",
+    ),
+    (
         "swept_value_out_of_range",
         Mutation::Append("sweep specimen.hip.irregularity_max_degree = [8, 16, 64]\n"),
         "error: sweep value 64 of `specimen.hip.irregularity_max_degree` is out of range\n --> swept_value_out_of_range.study:7:46\n  |\n7 | sweep specimen.hip.irregularity_max_degree = [8, 16, 64]\n  |                                              ^^^^^^^^^^^ expected a whole number between 2 and 40\n  = hint: the highest spherical-harmonic degree of the specimen's irregular fields; degree l has a wavelength of about 2 pi R / l (8, the default, is about 20 mm on the femoral head)\n\n1 error in swept_value_out_of_range.study\n",

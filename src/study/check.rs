@@ -531,29 +531,12 @@ impl Checker {
             && kind == "synthetic_hip"
             && let Some(extent) = p.get("femoral_shell_extent").and_then(Param::number)
         {
-            // the hollow femoral shell must reach past the cartilage cap and
-            // stop before the head's far pole
-            let coverage = p.get("femoral_coverage").and_then(Param::number).unwrap_or(
-                crate::geometry::hip::HipParams::default()
-                    .femoral_coverage_deg
-                    .to_radians(),
+            let message = format!(
+                "`femoral_shell_extent` of `{name}` is {:.1} deg",
+                extent.to_degrees()
             );
-            if !(extent > coverage && extent < std::f64::consts::PI) {
-                self.err(
-                    Diagnostic::new(
-                        format!(
-                            "`femoral_shell_extent` of `{name}` is {:.1} deg",
-                            extent.to_degrees()
-                        ),
-                        fields.get("femoral_shell_extent").copied().unwrap_or(at),
-                    )
-                    .expected(format!(
-                        "expected an angle between the femoral cartilage coverage ({:.1} deg) and 180 deg",
-                        coverage.to_degrees()
-                    ))
-                    .hint("the hollow femoral shell runs from the cartilage down the head to the neck, e.g. `femoral_shell_extent = 140 deg`"),
-                );
-            }
+            let span = fields.get("femoral_shell_extent").copied().unwrap_or(at);
+            self.shell_extent_allowed(extent, femoral_coverage(p), message, span);
         }
         if kw == "material"
             && let Some(nu) = p.get("nu").and_then(Param::number)
@@ -590,6 +573,30 @@ impl Checker {
                 );
             }
         }
+    }
+
+    /// Does the hollow femoral shell reach past the cartilage cap
+    /// (`coverage`) and stop before the head's far pole? Reports `message`
+    /// at `span` when not.
+    fn shell_extent_allowed(
+        &mut self,
+        extent: f64,
+        coverage: f64,
+        message: String,
+        span: Span,
+    ) -> bool {
+        if extent > coverage && extent < std::f64::consts::PI {
+            return true;
+        }
+        self.err(
+            Diagnostic::new(message, span)
+                .expected(format!(
+                    "expected an angle between the femoral cartilage coverage ({:.1} deg) and 180 deg",
+                    coverage.to_degrees()
+                ))
+                .hint("the hollow femoral shell runs from the cartilage down the head to the neck, e.g. `femoral_shell_extent = 140 deg`"),
+        );
+        false
     }
 
     /// Is `value` allowed for the field: inside its bounds if it has any,
@@ -833,6 +840,36 @@ impl Checker {
         let mut inside = true;
         for (x, _) in &values {
             inside &= self.value_allowed(&fs, *x, s.values.span, Some(("sweep value", &path)));
+        }
+        // the hollow femoral shell's extent against the cartilage coverage,
+        // whichever of the two is swept
+        if inside && target.collection == "specimen" {
+            for e in entities_at(c, &target) {
+                let p = &e.params;
+                for (x, _) in &values {
+                    let (extent, coverage) = match target.field.as_str() {
+                        "femoral_shell_extent" => (*x, femoral_coverage(p)),
+                        "femoral_coverage" => {
+                            match p.get("femoral_shell_extent").and_then(Param::number) {
+                                Some(extent) => (extent, *x),
+                                None => continue,
+                            }
+                        }
+                        _ => continue,
+                    };
+                    let value = units::format_si(*x, dim);
+                    let message = if target.field == "femoral_shell_extent" {
+                        format!("sweep value {value} of `{path}` is out of range")
+                    } else {
+                        format!(
+                            "sweep value {value} of `{path}` leaves `femoral_shell_extent` of `{}` ({:.1} deg) inside the cartilage",
+                            e.name,
+                            extent.to_degrees()
+                        )
+                    };
+                    inside &= self.shell_extent_allowed(extent, coverage, message, s.values.span);
+                }
+            }
         }
         if !inside {
             return None;
@@ -1934,6 +1971,15 @@ fn inert_reason(e: &Entity, field: &str, fitted: &[String]) -> Option<String> {
 
 fn study_block_present(name: &str) -> bool {
     !name.is_empty()
+}
+
+/// A hip specimen's femoral cartilage coverage (rad), written or default.
+fn femoral_coverage(p: &BTreeMap<String, Param>) -> f64 {
+    p.get("femoral_coverage").and_then(Param::number).unwrap_or(
+        crate::geometry::hip::HipParams::default()
+            .femoral_coverage_deg
+            .to_radians(),
+    )
 }
 
 fn fill_defaults(params: &mut BTreeMap<String, Param>, fields: &[FieldSpec]) {
