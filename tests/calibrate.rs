@@ -8,7 +8,7 @@
 
 use arthro::diagnosis::calibrate::{CalibrationResult, calibrate};
 use arthro::diagnosis::measured::{Measured, MeasuredCase, MeasuredMap, read_measured};
-use arthro::runner::{self, RunOptions, cache::Cache, stages::StandardPipeline};
+use arthro::runner::{self, RunOptions, stages::StandardPipeline};
 use arthro::study::{Study, check_source};
 use std::path::{Path, PathBuf};
 
@@ -37,14 +37,13 @@ fn opts(cache: &Path) -> RunOptions {
 /// The study's film and sensor scalars as a measurement data set.
 fn film_of(s: &Study, cache: &Path) -> Measured {
     let report = runner::run(s, &StandardPipeline, &opts(cache)).unwrap();
-    let c = Cache::new(cache);
     let mut m = Measured {
         file: DATA.into(),
         ..Measured::default()
     };
     for r in &report.cases {
         let metrics = r.metrics();
-        let p = runner::knee::knee_payload(r, &c).expect("a solved knee case");
+        let p = runner::knee::knee_payload(r, &report.products).expect("a solved knee case");
         let mut case = MeasuredCase::default();
         for k in SCALARS {
             case.scalars.insert(k.into(), metrics[k]);

@@ -15,7 +15,7 @@
 
 use super::measured::{Measured, MeasuredErrors};
 use crate::measure::sensor;
-use crate::runner::{self, Pipeline, RunOptions, Status, cache::Cache};
+use crate::runner::{self, Pipeline, RunOptions, Status};
 use crate::study::{Calibration, Objective, Study};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -216,7 +216,6 @@ pub fn calibrate(
         quiet: true,
         ..opts.clone()
     };
-    let cache = Cache::new(&opts.cache_dir);
     let map_u = |u: &[f64]| -> Vec<f64> {
         cal.fits
             .iter()
@@ -242,7 +241,7 @@ pub fn calibrate(
                 name: cal.name.clone(),
                 source,
             })?;
-        let o = outcome(cal, &report, &cases, measured, &cache)?;
+        let o = outcome(cal, &report, &cases, measured)?;
         let e = Evaluation {
             params: x,
             objective: o.objective,
@@ -536,7 +535,6 @@ fn outcome(
     report: &runner::RunReport,
     cases: &[String],
     measured: &Measured,
-    cache: &Cache,
 ) -> Result<Outcome, CalibrationError> {
     let computed = report
         .counts()
@@ -582,11 +580,12 @@ fn outcome(
             values.push((name.clone(), k.clone(), model, v));
         }
         if let Some(map) = &meas.map {
-            let payload =
-                runner::knee::knee_payload(c, cache).ok_or_else(|| CalibrationError::Mismatch {
+            let payload = runner::knee::knee_payload(c, &report.products).ok_or_else(|| {
+                CalibrationError::Mismatch {
                     name: cal.name.clone(),
                     message: format!("case `{name}`: a map is measured but the model has no film"),
-                })?;
+                }
+            })?;
             let model = &payload.sensor_map.values;
             if model.len() != map.values.len() {
                 return Err(CalibrationError::Mismatch {

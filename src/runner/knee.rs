@@ -825,9 +825,10 @@ pub const HOLE_DISC_DIAMETERS: f64 = 1.0;
 /// below this fraction of the intact reading there.
 pub const SPOT_FRACTION: f64 = 0.5;
 
-/// The cached solve payload (film, pressure field) of a knee case, FE or
-/// DEA; `None` when the case has no solved, cached knee result.
-pub fn knee_payload(c: &super::CaseResult, cache: &super::cache::Cache) -> Option<KneePayload> {
+/// The solve payload (film, pressure field) of a knee case, FE or DEA,
+/// from the run's `products`; `None` when the case has no solved knee
+/// result.
+pub fn knee_payload(c: &super::CaseResult, products: &super::Products) -> Option<KneePayload> {
     use crate::measure::Stage;
     let st = c
         .stages
@@ -836,13 +837,10 @@ pub fn knee_payload(c: &super::CaseResult, cache: &super::cache::Cache) -> Optio
     if st.params.get("knee").is_none() && st.params.get("knee_dea").is_none() {
         return None;
     }
-    match cache.get(Stage::Solve.name(), st.key.as_ref()?) {
-        super::cache::Lookup::Hit(e) => KneePayload::decode(&e.payload).ok(),
-        _ => None,
-    }
+    KneePayload::decode(products.get(st.key.as_ref()?)?).ok()
 }
 
-/// Cross-case metrics of knee cases, from their cached solve payloads:
+/// Cross-case metrics of knee cases, from their solve payloads (the run's products):
 /// each case with a hole or fill is compared with the `intact` case of the
 /// same specimen, load and sweep point (the paper's comparisons):
 /// * `sensor_ccc_vs_intact` — Lin's concordance correlation coefficient
@@ -856,13 +854,13 @@ pub fn knee_payload(c: &super::CaseResult, cache: &super::cache::Cache) -> Optio
 ///   (√(4N/π) for N such sensels; a 6.35 mm hole on a 1.27 mm film is
 ///   ≈ 5 across).
 ///
-/// Cases without a hole, without an intact partner, or whose solve has no
-/// cached result get no entries.
+/// Cases without a hole, without an intact partner, or whose solve
+/// failed get no entries.
 pub fn compare_knee_cases(
     cases: &[super::CaseResult],
-    cache: &super::cache::Cache,
+    products: &super::Products,
 ) -> Vec<crate::measure::Metrics> {
-    let payload = |c: &super::CaseResult| knee_payload(c, cache);
+    let payload = |c: &super::CaseResult| knee_payload(c, products);
     let group = |c: &super::CaseResult| {
         (
             c.case.specimen.name.clone(),

@@ -134,10 +134,10 @@ pub trait Pipeline: Sync {
     ) -> Result<Product, StageError>;
 
     /// Cross-case metrics of the finished cases (one map per case, same
-    /// order), read from their cached results; computed on every run (they
-    /// are cheap next to a solve) and never cached themselves. The default
-    /// has none.
-    fn compare(&self, cases: &[CaseResult], _cache: &cache::Cache) -> Vec<Metrics> {
+    /// order), from the run's `products`; computed on every run (they are
+    /// cheap next to a solve) and never cached themselves. The default has
+    /// none.
+    fn compare(&self, cases: &[CaseResult], _products: &Products) -> Vec<Metrics> {
         vec![Metrics::new(); cases.len()]
     }
 }
@@ -248,6 +248,11 @@ impl Default for RunOptions {
     }
 }
 
+/// The payloads of a run's mesh and solve stages that succeeded, by key:
+/// read and checksummed once, by the run, for what is built from them
+/// afterwards (cross-case metrics, reports, calibration).
+pub type Products = BTreeMap<Key, std::sync::Arc<Vec<u8>>>;
+
 /// Everything a run produced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunReport {
@@ -255,7 +260,7 @@ pub struct RunReport {
     pub cases: Vec<CaseResult>,
     /// The payloads of the mesh and solve stages that succeeded, by key
     /// (read and checksummed once, by the run), for the reports.
-    pub products: BTreeMap<Key, std::sync::Arc<Vec<u8>>>,
+    pub products: Products,
     /// Warnings (corrupt cache entries, cache write failures).
     pub warnings: Vec<String>,
     /// Total wall time, seconds.
@@ -512,7 +517,7 @@ pub fn run(
             }
         }
     }
-    let products: BTreeMap<Key, std::sync::Arc<Vec<u8>>> = done
+    let products: Products = done
         .iter()
         .filter(|(_, d)| d.status.ok())
         .filter_map(|(k, d)| Some((*k, d.payload.clone()?)))
@@ -568,7 +573,7 @@ pub fn run(
             }
         })
         .collect::<Vec<_>>();
-    let derived = pipeline.compare(&results, &cache);
+    let derived = pipeline.compare(&results, &products);
     let mut results = results;
     for (c, d) in results.iter_mut().zip(derived) {
         c.derived = d;

@@ -342,8 +342,8 @@ impl super::Pipeline for StandardPipeline {
         }
     }
 
-    fn compare(&self, cases: &[super::CaseResult], cache: &super::cache::Cache) -> Vec<Metrics> {
-        super::knee::compare_knee_cases(cases, cache)
+    fn compare(&self, cases: &[super::CaseResult], products: &super::Products) -> Vec<Metrics> {
+        super::knee::compare_knee_cases(cases, products)
     }
 }
 
