@@ -175,6 +175,25 @@ fn zero_and_negative_angles_and_offsets_check() {
     check_source(&edited).expect("a zero flexion, a negative offset and a flush pin are valid");
 }
 
+/// A signed geometry field takes its sign: the femoral conchoid term
+/// (`HipParams::FEMORAL_CONCHOID_AMPLITUDE`, ±5 mm) was refused as "must be
+/// positive" while it had no range in the schema.
+#[test]
+fn negative_conchoid_amplitude_checks() {
+    let src = std::fs::read_to_string("studies/anderson2010_hip_coarse.study").unwrap();
+    let edited = src.replacen(
+        "bone_support = hollow\n",
+        "bone_support = hollow\n    femoral_conchoid_amplitude = -0.06 mm\n",
+        1,
+    );
+    assert_eq!(edited.matches("= -0.06 mm").count(), 1);
+    check_source(&edited).expect("a negative conchoid amplitude is valid");
+    let too_far = edited.replacen("= -0.06 mm", "= -6 mm", 1);
+    let diags = check_source(&too_far).expect_err("-6 mm is outside ±5 mm");
+    let text = render_all(&diags, "far.study", &too_far);
+    assert!(text.contains("femoral_conchoid_amplitude"), "{text}");
+}
+
 #[test]
 fn broken_studies_give_exact_errors() {
     let mut failures = Vec::new();

@@ -63,6 +63,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::ParamRange;
 use super::fit::{ConchoidFit, FitError, SphereFit, fit_conchoid_from_sphere, fit_sphere};
 use super::sh::{ShField, fibonacci_directions};
 use super::surface::{SsmLayer, Surface};
@@ -80,6 +81,16 @@ pub enum GeometryError {
         value: f64,
         /// What is required.
         reason: &'static str,
+    },
+    /// A parameter lies outside its published range (`HipParams::*` consts).
+    #[error("invalid parameter `{name}` = {value}: must be in [{}, {}]", range.min, range.max)]
+    OutOfRange {
+        /// Parameter name.
+        name: &'static str,
+        /// Offending value.
+        value: f64,
+        /// The admissible range.
+        range: ParamRange,
     },
     /// A fit failed.
     #[error("fit failed: {0}")]
@@ -220,58 +231,79 @@ fn positive(name: &'static str, v: f64) -> Result<(), GeometryError> {
     }
 }
 
-fn non_negative(name: &'static str, v: f64) -> Result<(), GeometryError> {
-    if v.is_finite() && v >= 0.0 {
+fn in_range(name: &'static str, value: f64, range: ParamRange) -> Result<(), GeometryError> {
+    if range.contains(value) {
         Ok(())
     } else {
-        Err(GeometryError::InvalidParameter {
-            name,
-            value: v,
-            reason: "must be finite and ≥ 0",
-        })
-    }
-}
-
-fn in_range(
-    name: &'static str,
-    v: f64,
-    lo: f64,
-    hi: f64,
-    reason: &'static str,
-) -> Result<(), GeometryError> {
-    if v.is_finite() && v >= lo && v <= hi {
-        Ok(())
-    } else {
-        Err(GeometryError::InvalidParameter {
-            name,
-            value: v,
-            reason,
-        })
+        Err(GeometryError::OutOfRange { name, value, range })
     }
 }
 
 impl HipParams {
+    /// Range of `ε` (mm).
+    pub const ARTICULAR_IRREGULARITY: ParamRange = ParamRange::new(0.0, 1.0);
+    /// Range of `A_z` (mm).
+    pub const FEMORAL_CONCHOID_AMPLITUDE: ParamRange = ParamRange::new(-5.0, 5.0);
+    /// Range of `τ_f` and `τ_a` (mm).
+    pub const THICKNESS_VARIATION: ParamRange = ParamRange::new(0.0, 2.0);
+    /// Range of the coefficient decay exponent.
+    pub const SH_DECAY: ParamRange = ParamRange::new(0.0, 10.0);
+    /// Range of `Δ` (mm).
+    pub const INCONGRUITY: ParamRange = ParamRange::new(0.0, 5.0);
+    /// Range of `D` (mm).
+    pub const DOME_INCONGRUITY: ParamRange = ParamRange::new(0.0, 5.0);
+    /// Range of `L` (mm).
+    pub const LOCAL_INCONGRUITY: ParamRange = ParamRange::new(0.0, 2.0);
+    /// Range of `κ`.
+    pub const INCONGRUITY_VARIATION: ParamRange = ParamRange::new(0.0, 1.0);
+    /// Range of the rest contact point's polar angle (deg).
+    pub const CONTACT_POLAR_DEG: ParamRange = ParamRange::new(0.0, 90.0);
+    /// Range of the rest contact point's azimuth (deg).
+    pub const CONTACT_AZIMUTH_DEG: ParamRange = ParamRange::new(-360.0, 360.0);
+    /// Range of the neck–shaft angle (deg).
+    pub const NECK_SHAFT_ANGLE_DEG: ParamRange = ParamRange::new(90.0, 180.0);
+    /// Range of the femoral anteversion (deg).
+    pub const FEMORAL_ANTEVERSION_DEG: ParamRange = ParamRange::new(-60.0, 60.0);
+    /// Range of the femoral cartilage cap's half-angle (deg).
+    pub const FEMORAL_COVERAGE_DEG: ParamRange = ParamRange::new(10.0, 150.0);
+    /// Range of the acetabular inclination (deg).
+    pub const ACETABULAR_INCLINATION_DEG: ParamRange = ParamRange::new(0.0, 90.0);
+    /// Range of the acetabular anteversion (deg).
+    pub const ACETABULAR_ANTEVERSION_DEG: ParamRange = ParamRange::new(-60.0, 60.0);
+    /// Range of the acetabular rim's polar angle (deg).
+    pub const RIM_DEG: ParamRange = ParamRange::new(10.0, 140.0);
+    /// Range of the fossa boundary's mean polar angle (deg).
+    pub const FOSSA_DEG: ParamRange = ParamRange::new(0.0, 120.0);
+    /// Range of the fossa's inferior widening (deg).
+    pub const FOSSA_ECCENTRICITY_DEG: ParamRange = ParamRange::new(-60.0, 60.0);
+    /// Range of the acetabular notch's width (deg).
+    pub const NOTCH_WIDTH_DEG: ParamRange = ParamRange::new(0.0, 300.0);
+
     /// Check every parameter; errors instead of panics on bad input.
     pub fn validate(&self) -> Result<(), GeometryError> {
         positive("femoral_articular_radius", self.femoral_articular_radius)?;
         positive("femoral_thickness", self.femoral_thickness)?;
         positive("acetabular_thickness", self.acetabular_thickness)?;
         positive("min_thickness", self.min_thickness)?;
-        non_negative("articular_irregularity", self.articular_irregularity)?;
-        non_negative(
+        in_range(
+            "articular_irregularity",
+            self.articular_irregularity,
+            Self::ARTICULAR_IRREGULARITY,
+        )?;
+        in_range(
             "femoral_thickness_variation",
             self.femoral_thickness_variation,
+            Self::THICKNESS_VARIATION,
         )?;
         in_range(
             "femoral_conchoid_amplitude",
             self.femoral_conchoid_amplitude,
-            -5.0,
-            5.0,
-            "must be finite, |A_z| ≤ 5 mm",
+            Self::FEMORAL_CONCHOID_AMPLITUDE,
         )?;
-        non_negative(
+        in_range(
             "acetabular_thickness_variation",
             self.acetabular_thickness_variation,
+            Self::THICKNESS_VARIATION,
         )?;
         if self.sh_max_degree < self.sh_min_degree || self.sh_max_degree > 40 {
             return Err(GeometryError::InvalidParameter {
@@ -280,92 +312,64 @@ impl HipParams {
                 reason: "must be ≥ sh_min_degree and ≤ 40",
             });
         }
-        in_range("sh_decay", self.sh_decay, 0.0, 10.0, "must be in [0, 10]")?;
-        non_negative("incongruity", self.incongruity)?;
+        in_range("sh_decay", self.sh_decay, Self::SH_DECAY)?;
+        in_range("incongruity", self.incongruity, Self::INCONGRUITY)?;
         in_range(
             "dome_incongruity",
             self.dome_incongruity,
-            0.0,
-            5.0,
-            "must be in [0, 5] mm",
+            Self::DOME_INCONGRUITY,
         )?;
         in_range(
             "local_incongruity",
             self.local_incongruity,
-            0.0,
-            2.0,
-            "must be in [0, 2] mm",
+            Self::LOCAL_INCONGRUITY,
         )?;
         in_range(
             "incongruity_variation",
             self.incongruity_variation,
-            0.0,
-            1.0,
-            "must be in [0, 1]",
+            Self::INCONGRUITY_VARIATION,
         )?;
         in_range(
             "contact_polar_deg",
             self.contact_polar_deg,
-            0.0,
-            90.0,
-            "must be in [0, 90]",
+            Self::CONTACT_POLAR_DEG,
         )?;
         in_range(
             "contact_azimuth_deg",
             self.contact_azimuth_deg,
-            -360.0,
-            360.0,
-            "must be in [-360, 360]",
+            Self::CONTACT_AZIMUTH_DEG,
         )?;
         in_range(
             "neck_shaft_angle_deg",
             self.neck_shaft_angle_deg,
-            90.0,
-            180.0,
-            "must be in [90, 180]",
+            Self::NECK_SHAFT_ANGLE_DEG,
         )?;
         in_range(
             "femoral_anteversion_deg",
             self.femoral_anteversion_deg,
-            -60.0,
-            60.0,
-            "must be in [-60, 60]",
+            Self::FEMORAL_ANTEVERSION_DEG,
         )?;
         in_range(
             "femoral_coverage_deg",
             self.femoral_coverage_deg,
-            10.0,
-            150.0,
-            "must be in [10, 150]",
+            Self::FEMORAL_COVERAGE_DEG,
         )?;
         in_range(
             "acetabular_inclination_deg",
             self.acetabular_inclination_deg,
-            0.0,
-            90.0,
-            "must be in [0, 90]",
+            Self::ACETABULAR_INCLINATION_DEG,
         )?;
         in_range(
             "acetabular_anteversion_deg",
             self.acetabular_anteversion_deg,
-            -60.0,
-            60.0,
-            "must be in [-60, 60]",
+            Self::ACETABULAR_ANTEVERSION_DEG,
         )?;
-        in_range("rim_deg", self.rim_deg, 10.0, 140.0, "must be in [10, 140]")?;
-        in_range(
-            "fossa_deg",
-            self.fossa_deg,
-            0.0,
-            120.0,
-            "must be in [0, 120]",
-        )?;
+        in_range("rim_deg", self.rim_deg, Self::RIM_DEG)?;
+        in_range("fossa_deg", self.fossa_deg, Self::FOSSA_DEG)?;
         in_range(
             "fossa_eccentricity_deg",
             self.fossa_eccentricity_deg,
-            -60.0,
-            60.0,
-            "must be in [-60, 60]",
+            Self::FOSSA_ECCENTRICITY_DEG,
         )?;
         if self.fossa_deg - self.fossa_eccentricity_deg.abs() < 1.0 {
             return Err(GeometryError::InvalidParameter {
@@ -384,9 +388,7 @@ impl HipParams {
         in_range(
             "notch_width_deg",
             self.notch_width_deg,
-            0.0,
-            300.0,
-            "must be in [0, 300]",
+            Self::NOTCH_WIDTH_DEG,
         )?;
         positive(
             "femoral_cortical_thickness",
@@ -1062,6 +1064,41 @@ mod tests {
         assert!((soft_floor(2.0, 0.35, 0.1) - 2.0).abs() < 1e-6);
         assert!(soft_floor(-5.0, 0.35, 0.1) >= 0.35);
         assert!(soft_floor(0.35, 0.35, 0.1) > 0.35);
+    }
+
+    #[test]
+    fn published_ranges_are_the_ones_enforced() {
+        let d = HipParams::default;
+        let at = |p: HipParams| p.validate();
+        let r = HipParams::RIM_DEG;
+        assert!(
+            at(HipParams {
+                rim_deg: r.max,
+                fossa_deg: 36.0,
+                ..d()
+            })
+            .is_ok()
+        );
+        assert_eq!(
+            at(HipParams {
+                rim_deg: r.max + 1e-9,
+                ..d()
+            }),
+            Err(GeometryError::OutOfRange {
+                name: "rim_deg",
+                value: r.max + 1e-9,
+                range: r
+            })
+        );
+        let e = at(HipParams {
+            local_incongruity: -0.1,
+            ..d()
+        })
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "invalid parameter `local_incongruity` = -0.1: must be in [0, 2]"
+        );
     }
 
     #[test]

@@ -65,6 +65,7 @@ use std::f64::consts::PI;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::ParamRange;
 use super::rng::SplitMix64;
 
 /// Errors of the knee geometry and interventions.
@@ -79,6 +80,16 @@ pub enum KneeError {
         value: f64,
         /// What is required.
         reason: &'static str,
+    },
+    /// A parameter lies outside its published range (e.g. [`FLEXION_DEG`]).
+    #[error("invalid knee parameter `{name}` = {value}: must be in [{}, {}]", range.min, range.max)]
+    OutOfRange {
+        /// Parameter name.
+        name: &'static str,
+        /// Offending value.
+        value: f64,
+        /// The admissible range.
+        range: ParamRange,
     },
     /// A point could not be mapped to condyle coordinates.
     #[error("point outside the condyle chart: {0}")]
@@ -867,6 +878,10 @@ pub fn rotation_x(phi: f64) -> [[f64; 3]; 3] {
     [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
 }
 
+/// The flexion angles (deg) the femur can be placed at, negative for
+/// hyperextension.
+pub const FLEXION_DEG: ParamRange = ParamRange::new(-30.0, 110.0);
+
 /// Place the femur at `flexion_deg` by the positioning rule of the module
 /// docs (rotate about the flexion axis, align the medial condyle's lowest
 /// point antero-posteriorly with the bottom of the medial dish, then
@@ -875,8 +890,12 @@ pub fn rotation_x(phi: f64) -> [[f64; 3]; 3] {
 /// The minimum is found on a 0.25 mm × 0.25° grid of the intact femoral
 /// articular surface, refined by a pattern search to 1e-9 mm.
 pub fn place_femur(g: &KneeGeometry, flexion_deg: f64) -> Result<FemurPlacement, KneeError> {
-    if !(flexion_deg.is_finite() && (-30.0..=110.0).contains(&flexion_deg)) {
-        return Err(bad("flexion_deg", flexion_deg, "must be in [−30, 110]"));
+    if !FLEXION_DEG.contains(flexion_deg) {
+        return Err(KneeError::OutOfRange {
+            name: "flexion_deg",
+            value: flexion_deg,
+            range: FLEXION_DEG,
+        });
     }
     let rot = rotation_x(flexion_deg.to_radians());
     let mut unplaced = FemurPlacement {
@@ -1221,6 +1240,11 @@ mod tests {
         };
         assert!(h.validate(&g).is_err(), "recess + length > depth");
         assert!(place_femur(&g, f64::NAN).is_err());
+        assert!(place_femur(&g, FLEXION_DEG.max).is_ok());
+        assert!(matches!(
+            place_femur(&g, FLEXION_DEG.min - 0.5),
+            Err(KneeError::OutOfRange { range, .. }) if range == FLEXION_DEG
+        ));
         for h in paper_holes() {
             h.validate(&g).unwrap();
         }

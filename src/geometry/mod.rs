@@ -34,6 +34,29 @@ pub mod sh;
 pub mod surface;
 pub mod variant;
 
+/// A closed range of one geometry parameter, in that parameter's own units
+/// (mm, deg, or none): the one statement of the range, read by the
+/// geometry's validation and by the study checker's field ranges.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamRange {
+    /// Smallest admissible value.
+    pub min: f64,
+    /// Largest admissible value.
+    pub max: f64,
+}
+
+impl ParamRange {
+    /// The range `[min, max]`.
+    pub const fn new(min: f64, max: f64) -> Self {
+        Self { min, max }
+    }
+
+    /// Whether `v` is finite and inside the range (bounds included).
+    pub fn contains(self, v: f64) -> bool {
+        v.is_finite() && v >= self.min && v <= self.max
+    }
+}
+
 /// `x > 0` and not NaN (a NaN-safe positivity test used in validation).
 pub(crate) fn strictly_positive(x: f64) -> bool {
     x > 0.0

@@ -3,6 +3,9 @@
 //! material law is adding a row here and a constructor in its stage.
 
 use super::units::Dimension;
+use crate::geometry::ParamRange;
+use crate::geometry::hip::HipParams;
+use crate::geometry::knee;
 
 /// The type of a field.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,6 +69,13 @@ impl FieldSpec {
     /// field does so that a user can pick a value.
     const fn within(self, min: f64, max: f64, hint: &'static str) -> FieldSpec {
         self.bounded(Bounds { min, max, hint })
+    }
+
+    /// The same field, limited to the geometry's published range `r`
+    /// (given in mm, deg or plain numbers) times `scale`, its unit in SI
+    /// (`MM`, `DEG` or 1).
+    const fn ranged(self, r: ParamRange, scale: f64, hint: &'static str) -> FieldSpec {
+        self.within(r.min * scale, r.max * scale, hint)
     }
 
     /// The same field, limited to `b` (a range several fields share).
@@ -158,43 +168,43 @@ const HIP_FIELDS: &[FieldSpec] = &[
     opt("acetabular_thickness", Number(D::LENGTH)),
     // the seeded fields' amplitudes (HipParams ε, τ_f, τ_a, Δ): 0 turns a
     // field off; the ranges stay well inside the 1.3 mm layers
-    opt("articular_irregularity", Number(D::LENGTH)).within(
-        0.0,
-        1e-3,
+    opt("articular_irregularity", Number(D::LENGTH)).ranged(
+        HipParams::ARTICULAR_IRREGULARITY,
+        MM,
         "the RMS roughness shared by both articular surfaces (0.05 mm by default); 0 makes them smooth",
     ),
-    opt("femoral_thickness_variation", Number(D::LENGTH)).within(
-        0.0,
-        2e-3,
+    opt("femoral_thickness_variation", Number(D::LENGTH)).ranged(
+        HipParams::THICKNESS_VARIATION,
+        MM,
         "the RMS of the femoral cartilage's irregular thickness variation (a calibrated constant); 0 gives an even layer",
     ),
-    opt("acetabular_thickness_variation", Number(D::LENGTH)).within(
-        0.0,
-        2e-3,
+    opt("acetabular_thickness_variation", Number(D::LENGTH)).ranged(
+        HipParams::THICKNESS_VARIATION,
+        MM,
         "the RMS of the acetabular cartilage's thickness variation (a calibrated constant); 0 gives an even layer",
     ),
-    opt("incongruity", Number(D::LENGTH)).within(
-        0.0,
-        5e-3,
+    opt("incongruity", Number(D::LENGTH)).ranged(
+        HipParams::INCONGRUITY,
+        MM,
         "the joint space's polar growth away from the rest contact point (0.25 mm by default); 0 makes the surfaces congruent",
     ),
     // relative spread of the incongruity over the surface (HipParams κ)
-    opt("incongruity_variation", Number(D::NONE)).within(
-        0.0,
+    opt("incongruity_variation", Number(D::NONE)).ranged(
+        HipParams::INCONGRUITY_VARIATION,
         1.0,
         "it scales the gap's irregular part against its mean: 0 gives a smooth gap, 1 one that varies as much as its mean (floored at a fifth of it)",
     ),
     // extra depth of the acetabular dome over the rim (HipParams D): the
     // head meets the socket at its periphery first
-    opt("dome_incongruity", Number(D::LENGTH)).within(
-        0.0,
-        5e-3,
+    opt("dome_incongruity", Number(D::LENGTH)).ranged(
+        HipParams::DOME_INCONGRUITY,
+        MM,
         "the acetabular articular surface is deepened towards the dome by this much (zero at the rim), so the head meets the socket at its periphery first",
     ),
     // mean of a patchy gap that closes only in places (HipParams L)
-    opt("local_incongruity", Number(D::LENGTH)).within(
-        0.0,
-        2e-3,
+    opt("local_incongruity", Number(D::LENGTH)).ranged(
+        HipParams::LOCAL_INCONGRUITY,
+        MM,
         "a gap of this mean, seeded and irregular, that closes only in places: patches of first contact in the loaded zone",
     ),
     // the shortest wavelength of the irregular surface and thickness fields
@@ -205,7 +215,11 @@ const HIP_FIELDS: &[FieldSpec] = &[
         "the highest spherical-harmonic degree of the specimen's irregular fields; degree l has a wavelength of about 2 pi R / l (8, the default, is about 20 mm on the femoral head)",
     ),
     // the zonal (conchoid-like) femoral thickness term, a calibrated constant
-    opt("femoral_conchoid_amplitude", Number(D::LENGTH)),
+    opt("femoral_conchoid_amplitude", Number(D::LENGTH)).ranged(
+        HipParams::FEMORAL_CONCHOID_AMPLITUDE,
+        MM,
+        "the RMS of the femoral cartilage's zonal (conchoid-like) thickness term about the head axis, signed (a calibrated constant)",
+    ),
     // FE with deformable bone. backed: the cortical shells rest on their
     // support (inner femoral and outer acetabular surface held); hollow:
     // trabecular bone omitted, as in Anderson 2010: the shells are meshed
@@ -222,44 +236,44 @@ const HIP_FIELDS: &[FieldSpec] = &[
     opt("acetabular_cortical_thickness", Number(D::LENGTH)),
     // the angles: the geometry's own ranges (`HipParams::validate`), so that
     // a bad one is reported at its place in the study
-    opt("contact_polar", Number(D::ANGLE)).within(
-        0.0,
-        90.0 * DEG,
+    opt("contact_polar", Number(D::ANGLE)).ranged(
+        HipParams::CONTACT_POLAR_DEG,
+        DEG,
         "the rest contact point's angle from the acetabular pole (40 deg by default)",
     ),
-    opt("contact_azimuth", Number(D::ANGLE)).within(
-        -360.0 * DEG,
-        360.0 * DEG,
+    opt("contact_azimuth", Number(D::ANGLE)).ranged(
+        HipParams::CONTACT_AZIMUTH_DEG,
+        DEG,
         "the rest contact point's azimuth about the acetabular pole (0 deg by default)",
     ),
-    opt("femoral_coverage", Number(D::ANGLE)).within(
-        10.0 * DEG,
-        150.0 * DEG,
+    opt("femoral_coverage", Number(D::ANGLE)).ranged(
+        HipParams::FEMORAL_COVERAGE_DEG,
+        DEG,
         "the femoral cartilage cap's half-angle about the head axis (115 deg by default)",
     ),
-    opt("acetabular_inclination", Number(D::ANGLE)).within(
-        0.0,
-        90.0 * DEG,
+    opt("acetabular_inclination", Number(D::ANGLE)).ranged(
+        HipParams::ACETABULAR_INCLINATION_DEG,
+        DEG,
         "the acetabular opening axis's angle from vertical (45 deg by default)",
     ),
-    opt("acetabular_anteversion", Number(D::ANGLE)).within(
-        -60.0 * DEG,
-        60.0 * DEG,
+    opt("acetabular_anteversion", Number(D::ANGLE)).ranged(
+        HipParams::ACETABULAR_ANTEVERSION_DEG,
+        DEG,
         "the acetabular opening's anteversion, negative for retroversion (20 deg by default)",
     ),
-    opt("rim", Number(D::ANGLE)).within(
-        10.0 * DEG,
-        140.0 * DEG,
+    opt("rim", Number(D::ANGLE)).ranged(
+        HipParams::RIM_DEG,
+        DEG,
         "the acetabular cartilage rim's angle from the pole (85 deg by default)",
     ),
-    opt("fossa", Number(D::ANGLE)).within(
-        0.0,
-        120.0 * DEG,
+    opt("fossa", Number(D::ANGLE)).ranged(
+        HipParams::FOSSA_DEG,
+        DEG,
         "the fossa boundary's mean angle from the pole (36 deg by default)",
     ),
-    opt("notch_width", Number(D::ANGLE)).within(
-        0.0,
-        300.0 * DEG,
+    opt("notch_width", Number(D::ANGLE)).ranged(
+        HipParams::NOTCH_WIDTH_DEG,
+        DEG,
         "the inferior acetabular notch's full azimuthal width (50 deg by default)",
     ),
 ];
@@ -272,13 +286,16 @@ const OFFSET: Bounds = Bounds {
     hint: "the hole's medio-lateral offset from the condyle centre line, +x (0 mm by default); the hole must stay on the condyle",
 };
 
+/// One millimetre in metres (lengths are stored in SI).
+const MM: f64 = 1e-3;
+
 /// One degree in radians (angles are stored in SI).
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
 /// Knee flexion: the range the femur is placed over (`place_femur`).
 const FLEXION: Bounds = Bounds {
-    min: -30.0 * DEG,
-    max: 110.0 * DEG,
+    min: knee::FLEXION_DEG.min * DEG,
+    max: knee::FLEXION_DEG.max * DEG,
     hint: "the knee's flexion angle, negative for hyperextension (0 deg by default)",
 };
 
