@@ -748,11 +748,11 @@ fn export(
     let mut written = Vec::new();
     if let Some(dir) = vtu {
         written
-            .extend(runner::stages::export_vtu(&s, &opts, dir).map_err(|e| format!("error: {e}"))?);
+            .extend(runner::export::export_vtu(&s, &opts, dir).map_err(|e| format!("error: {e}"))?);
     }
     if let Some(dir) = inp {
         let (files, skipped) =
-            runner::stages::export_inp(&s, &opts, dir).map_err(|e| format!("error: {e}"))?;
+            runner::export::export_inp(&s, &opts, dir).map_err(|e| format!("error: {e}"))?;
         written.extend(files);
         for (case, why) in skipped {
             eprintln!("skipped {case}: {why}");

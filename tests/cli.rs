@@ -155,6 +155,31 @@ fn run_show_export_and_cache_commands() {
     let vtu = std::fs::read_to_string(dir.path().join("vtu/sphere.vtu")).unwrap();
     assert!(vtu.contains("<VTKFile type=\"UnstructuredGrid\""));
 
+    // the hip FE case as a CalculiX deck (from the cached solve's mesh):
+    // contact pair, rigid femur, arthro's own start written in (no ADJUST)
+    let (ok, out, err) = arthro(
+        dir.path(),
+        &[
+            "export",
+            study,
+            "--inp",
+            "inp",
+            "-q",
+            "--only",
+            "ssm/walking",
+        ],
+    );
+    assert!(ok, "{out}{err}");
+    assert!(out.contains("ssm_walking.inp"), "{out}");
+    let deck = std::fs::read_to_string(dir.path().join("inp/ssm_walking.inp")).unwrap();
+    for card in ["*CONTACT PAIR", "*RIGID BODY", "*HYPERELASTIC", "C3D8I"] {
+        assert!(deck.contains(card), "no {card} in the deck");
+    }
+    assert!(
+        !deck.contains("ADJUST"),
+        "the deck carries its own adjustment"
+    );
+
     let (ok, out, _) = arthro(dir.path(), &["cache", "ls"]);
     assert!(ok);
     assert!(out.contains("geometry") && out.contains("mesh"), "{out}");

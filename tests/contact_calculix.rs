@@ -58,6 +58,7 @@ use arthro::fe::export::{
 };
 use arthro::fe::mesh::BoxMesh;
 use arthro::fe::{Contribution, Formulation, Material, Model, SolverSettings, solve_with};
+use arthro::runner::export::hip_ccx_deck;
 use common::*;
 
 fn ccx_available() -> bool {
@@ -377,8 +378,12 @@ fn spherical_cap_on_block_matches_calculix() {
 /// translation (arthro applies it as a shift only its contact sees),
 /// node-to-surface LINEAR penalty with K = `HIP_CCX_PENALTY_FACTOR`
 /// (default 10) × arthro's ε (ccx has no augmented Lagrangian for
-/// node-to-surface; a stiffer K approximates arthro's converged contact),
-/// `ADJUST` = 1e-6 mm. Measured: wall times; arthro's measure (each
+/// node-to-surface; a stiffer K approximates arthro's converged contact);
+/// what overlaps after the seating is removed by thinning the acetabular
+/// cartilage under each overlapping node (`runner::export::hip_ccx_deck`,
+/// the deck `arthro export --inp` writes; before 2026-12-20 ccx's own
+/// `ADJUST` = 1e-6 mm did it, which inverts elements at full density).
+/// Measured: wall times; arthro's measure (each
 /// acetabular face's mean nodal pressure; peak, mean and area over faces
 /// above 0.1 MPa) from ccx's nodal contact stress; the nodal peak; the
 /// support reaction; displacement differences (all nodes, bone, femur
@@ -548,46 +553,45 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
     let u_arthro: Vec<[f64; 3]> =
         serde_json::from_value(payload["displacements_mm"].clone()).unwrap();
 
-    // arthro seats the femur by a rigid shift that only its contact sees;
-    // ccx gets it as a rigid move of the femur's nodes (strain-free), and
-    // its ADJUST then moves what still overlaps onto the master, as
-    // arthro's per-node overclosure removal does. Displacements stay
-    // comparable: both are measured from each code's own reference nodes.
+    // the same model for ccx, with arthro's start written into it: the
+    // femur's seating as a rigid move of its nodes, the strain-free removal
+    // of what still overlaps as an even thinning of the slave cartilage
+    // (`arthro::runner::export::hip_ccx_deck`; ccx's own ADJUST inverts
+    // elements at full density)
+    let deck = hip_ccx_deck(
+        &model,
+        &slave,
+        &master,
+        &recipe,
+        cfg.penalty_factor,
+        cfg.element,
+    )
+    .unwrap();
     let seat: [f64; 3] = [0, 1, 2].map(|k| arthro.summary["femur_seating_mm"][k].as_f64().unwrap());
-    let mut seated = model.clone();
-    let femoral = common::block_nodes(&seated, |name| name.starts_with("femoral"));
-    let moved = |x: &mut [f64; 3]| {
-        for (xk, sk) in x.iter_mut().zip(&seat) {
-            *xk += sk;
-        }
-    };
-    for &n in &femoral {
-        moved(&mut seated.nodes[n]);
-    }
-    moved(&mut seated.rigid_bodies[0].reference_point);
+    assert_eq!(
+        deck.femur_seat, seat,
+        "the deck seats the femur as the runner does"
+    );
+    println!(
+        "deck: {} slave nodes moved onto the master (largest {:.4} mm)",
+        deck.adjusted.0, deck.adjusted.1
+    );
     let factor = cfg.penalty_factor;
-    let mut ip = InpContactPair::from_contact(&seated, &pair, &slave, &master);
-    ip.penalty *= factor;
-    ip.tension *= factor;
-    ip.adjust = Some(1e-6);
-    let support = prescribed_nodes(&seated);
-    let opt = ContactInpOptions {
-        step: InpOptions {
-            initial_increment: 0.05,
-            min_increment: 1e-6,
-            max_increment: 0.25,
-            mean_dilatation_element: cfg.element,
-        },
-        reaction_sets: vec![("SUPPORT".into(), support)],
-    };
-    let cc = match run_ccx(&seated, &[ip], &opt, cfg.keep.as_deref()) {
+    let seated = &deck.model;
+    let femoral = common::block_nodes(seated, |name| name.starts_with("femoral"));
+    let cc = match run_ccx(
+        seated,
+        std::slice::from_ref(&deck.pair),
+        &deck.options,
+        cfg.keep.as_deref(),
+    ) {
         Ok(cc) => cc,
         Err(e) => {
             println!("ccx did not finish: {e}");
             return None;
         }
     };
-    let s = Surface::from_faces(&seated, &slave).unwrap();
+    let s = Surface::from_faces(seated, &slave).unwrap();
     let x = arthro::contact::current_positions(&seated.nodes, &cc.u);
     let nodal_peak = s
         .nodes
@@ -723,11 +727,12 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
 ///    `docs/hip-fe-contact.md` item 12). Peak and area within 5 %;
 ///    displacements are not compared (two different elements).
 ///
-/// Measured 2026-12-18 (ccx 2.20, 1 thread): (1) arthro 3.629 MPa,
-/// 1684.2 mm²; ccx 3.725 MPa (+2.6 %), 1683.5 mm² (−0.04 %), 61 s;
-/// bone displacements 0.90 %, femur travel 0.36 %;
-/// (2) arthro 3.213 MPa, 1563.1 mm²; ccx 3.337 MPa (+3.9 %), 1516.9 mm²
-/// (−3.0 %), 66 s.
+/// Measured 2026-12-20 (ccx 2.20, 1 thread; the thinned deck): (1) arthro
+/// 3.629 MPa, 1684.2 mm²; ccx 3.722 MPa (+2.6 %), 1688.9 mm² (+0.28 %),
+/// 157 s; bone displacements 0.95 %, femur travel 0.39 %; (2) arthro
+/// 3.213 MPa, 1563.1 mm²; ccx 3.343 MPa (+4.0 %), 1522.3 mm² (−2.6 %),
+/// 167 s. (With ccx's `ADJUST`, 2026-12-18: 3.725 / 1683.5, 61 s, 0.90 %,
+/// 0.36 %; 3.337 / 1516.9, 66 s.)
 #[test]
 fn hollow_hip_matches_calculix() {
     if !ccx_available() {

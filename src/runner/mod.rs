@@ -9,6 +9,7 @@
 //! outcome does not depend on scheduling.
 
 pub mod cache;
+pub mod export;
 pub mod key;
 pub mod knee;
 pub mod stages;

@@ -20,7 +20,6 @@ use crate::study::model::{Entity, Param};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
 
 /// Source modules each stage's result depends on (its code-version salt).
 const GEOMETRY_CODE: &[&str] = &["src/geometry", "src/runner/stages", "Cargo.lock"];
@@ -491,45 +490,6 @@ fn mesh_quality_metrics(
     Ok((q, m))
 }
 
-/// Write the mesh of every selected case as VTU (through the cache).
-pub fn export_vtu(
-    study: &crate::study::Study,
-    opts: &super::RunOptions,
-    dir: &Path,
-) -> Result<Vec<PathBuf>, String> {
-    let report = super::run(study, &StandardPipeline, opts).map_err(|e| e.to_string())?;
-    let cache = super::cache::Cache::new(&opts.cache_dir);
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let mut written = Vec::new();
-    let mut done = std::collections::BTreeSet::new();
-    for c in &report.cases {
-        let Some(rec) = c.stages.iter().find(|s| s.stage == Stage::Mesh) else {
-            continue;
-        };
-        let Some(key) = rec.key else { continue };
-        if !done.insert(key) {
-            continue;
-        }
-        let super::cache::Lookup::Hit(entry) = cache.get("mesh", &key) else {
-            return Err(format!(
-                "mesh of {} is not in the cache: {:?}",
-                c.case.name, rec.status
-            ));
-        };
-        let hex = decode_mesh(&entry.payload)?;
-        // One file per mesh: named after the first case that uses it.
-        let name = format!("{}.vtu", c.case.variant.name);
-        let path = dir.join(name);
-        let mut buf = Vec::new();
-        mesh::vtu::write_vtu(&mut buf, &hex, &[], &[]).map_err(|e| e.to_string())?;
-        let tmp = dir.join(format!(".partial-{}", std::process::id()));
-        std::fs::write(&tmp, &buf).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, &path).map_err(|e| format!("{}: {e}", path.display()))?;
-        written.push(path);
-    }
-    Ok(written)
-}
-
 // ---------------------------------------------------------------- blocks
 
 /// The geometry of a layered block (mm).
@@ -951,60 +911,6 @@ pub fn compute_block_solve(
         metrics: m,
         payload: serde_json::to_vec(&sol).map_err(|e| fail(Stage::Solve, e))?,
     })
-}
-
-/// A case left out of an export: its name and why.
-pub type Skipped = (String, String);
-
-/// Write the FE model of every selected case that has one as a CalculiX
-/// `.inp` deck (`<case name with / as _>.inp`). Returns the files and the
-/// cases skipped with the reason.
-pub fn export_inp(
-    study: &crate::study::Study,
-    opts: &super::RunOptions,
-    dir: &Path,
-) -> Result<(Vec<PathBuf>, Vec<Skipped>), String> {
-    let report = super::run(study, &StandardPipeline, opts).map_err(|e| e.to_string())?;
-    let cache = super::cache::Cache::new(&opts.cache_dir);
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let mut written = Vec::new();
-    let mut skipped = Vec::new();
-    for c in &report.cases {
-        let recipe = match c.case.specimen.kind.as_str() {
-            "layered_block" => block_solve_recipe(&c.case),
-            _ => Err("hip models need contact, which is not in this version".to_string()),
-        };
-        let recipe = match recipe {
-            Ok(r) => r,
-            Err(why) => {
-                skipped.push((c.case.name.clone(), why));
-                continue;
-            }
-        };
-        let Some(key) = c
-            .stages
-            .iter()
-            .find(|s| s.stage == Stage::Mesh)
-            .and_then(|s| s.key)
-        else {
-            skipped.push((c.case.name.clone(), "no mesh".into()));
-            continue;
-        };
-        let super::cache::Lookup::Hit(entry) = cache.get("mesh", &key) else {
-            skipped.push((c.case.name.clone(), "mesh not in the cache".into()));
-            continue;
-        };
-        let hex = decode_mesh(&entry.payload)?;
-        let model = block_model(&hex, &recipe).map_err(|e| e.to_string())?;
-        let mut buf = Vec::new();
-        crate::fe::export::write_inp(&model, &mut buf).map_err(|e| e.to_string())?;
-        let path = dir.join(format!("{}.inp", c.case.name.replace('/', "_")));
-        let tmp = dir.join(format!(".partial-{}", std::process::id()));
-        std::fs::write(&tmp, &buf).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, &path).map_err(|e| format!("{}: {e}", path.display()))?;
-        written.push(path);
-    }
-    Ok((written, skipped))
 }
 
 // ---------------------------------------------------------------- hip DEA
@@ -1524,6 +1430,22 @@ pub fn compute_hip_fe(
     solve_hip_fe(&up.mesh, &model, &slave, &master, r, progress)
 }
 
+/// The hip's contact pair settings: augmented Lagrangian to the study's gap
+/// tolerance, smoothed normals, the solver's tangent choice (one statement
+/// for the solve and the CalculiX deck).
+pub fn hip_contact_parameters(r: &HipFeRecipe) -> crate::contact::ContactParameters {
+    use crate::contact::{Augmentation, ContactParameters};
+    ContactParameters {
+        augmentation: Some(Augmentation {
+            gap_tolerance: r.hip_fe.gap_tolerance.max(1e-6),
+            max_updates: 50,
+        }),
+        smooth_normals: true,
+        convex_tangent: r.settings.descent_fallback,
+        ..ContactParameters::default()
+    }
+}
+
 /// The hip contact solve and its measures on a model already built from
 /// `hex` (what [`compute_hip_fe`] does after [`hip_fe_model`]). Public so
 /// that a cross-check can change the model — e.g. the cartilage's element
@@ -1536,16 +1458,8 @@ pub fn solve_hip_fe(
     r: &HipFeRecipe,
     progress: &super::Progress<'_>,
 ) -> Result<Product, StageError> {
-    use crate::contact::{Augmentation, ContactParameters, GroundingSpring, NodeToSegment};
-    let params = ContactParameters {
-        augmentation: Some(Augmentation {
-            gap_tolerance: r.hip_fe.gap_tolerance.max(1e-6),
-            max_updates: 50,
-        }),
-        smooth_normals: true,
-        convex_tangent: r.settings.descent_fallback,
-        ..ContactParameters::default()
-    };
+    use crate::contact::{GroundingSpring, NodeToSegment};
+    let params = hip_contact_parameters(r);
     let mut pair =
         NodeToSegment::new(model, slave, master, &params).map_err(|e| fail(Stage::Solve, e))?;
     // Femur positioning (one rule for every variant): the femur is seated
