@@ -395,6 +395,16 @@ fn spherical_cap_on_block_matches_calculix() {
 /// the study's (arthro's mean-dilatation hex; ccx C3D8, or C3D8I with
 /// `HIP_CCX_ELEMENT=C3D8I`).
 ///
+/// The same discrete problem: `HIP_CCX_SAME_START=1` compares ccx with
+/// arthro solved on the deck's own geometry (no seat, no offsets), and
+/// `HIP_CCX_FACET_NORMALS=1` adds facet normals in arthro. Measured
+/// 2026-12-20, compressible ν = 0.45 (6,810 nodes): the runner's solve
+/// against ccx, max |Δu| 0.0293 mm (12.2 % of max |u|), 317 nodes above
+/// 2 %; the same start, 0.0189 mm (7.8 %), 292 nodes; the same start with
+/// facet normals, 0.0137 mm (5.7 %, one slave node at the rim) and **2
+/// nodes above 2 %**, 0.0057 mm (2.4 %) off the slave surface, bone
+/// 0.86 %.
+///
 /// Recorded 2026-12-18, hollow shells (ccx 2.20, 1 thread, arthro 2
 /// threads): study cartilage, ccx C3D8, K = 10 ε: arthro 3.213 MPa,
 /// 1563.1 mm²; ccx 5.723 MPa, 1354.6 mm² (locking). The same with arthro
@@ -433,6 +443,8 @@ fn coarse_hip_ssm_walking_in_calculix() {
             .unwrap_or(10.0),
         element: hip_ccx_element(),
         keep: std::env::var_os("ARTHRO_KEEP_INP").map(std::path::PathBuf::from),
+        same_start: std::env::var_os("HIP_CCX_SAME_START").is_some(),
+        facet_normals: std::env::var_os("HIP_CCX_FACET_NORMALS").is_some(),
     };
     let _ = hip_against_ccx(&cfg);
 }
@@ -457,6 +469,11 @@ struct HipCcx {
     penalty_factor: f64,
     element: IncompressibleElement,
     keep: Option<std::path::PathBuf>,
+    /// Compare ccx with arthro solved on the deck's geometry (no seat, no
+    /// offsets) instead of the runner's solve.
+    same_start: bool,
+    /// With `same_start`: facet normals in arthro's contact, as in ccx.
+    facet_normals: bool,
 }
 
 /// Both codes' answers (MPa, mm², N, mm).
@@ -578,6 +595,30 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
     );
     let factor = cfg.penalty_factor;
     let seated = &deck.model;
+    let u_arthro = if cfg.same_start {
+        // arthro again, on the deck's own geometry (seated femur, thinned
+        // cartilage) without its seat and offsets: the same discrete
+        // problem as ccx's, up to the normals and the penalty
+        let mut same = params;
+        same.smooth_normals = !cfg.facet_normals;
+        let pair = NodeToSegment::new(seated, &slave, &master, &same).unwrap();
+        let spring =
+            arthro::contact::GroundingSpring::automatic(seated, 0, pair.node_stiffness()).unwrap();
+        let extras: [&dyn Contribution; 2] = [&pair, &spring];
+        let t = Instant::now();
+        let sol = solve_with(seated, &recipe.settings, &extras, None).unwrap();
+        let r = pair.results(seated, &sol.displacements).unwrap();
+        println!(
+            "arthro on the deck's geometry (smoothed normals: {}): {:.1} s, {} Newton iterations, nodal peak {:.3} MPa",
+            same.smooth_normals,
+            t.elapsed().as_secs_f64(),
+            sol.history.iterations.len(),
+            r[0].max_pressure
+        );
+        sol.displacements
+    } else {
+        u_arthro
+    };
     let femoral = common::block_nodes(seated, |name| name.starts_with("femoral"));
     let cc = match run_ccx(
         seated,
@@ -745,6 +786,8 @@ fn hollow_hip_matches_calculix() {
         penalty_factor: 10.0,
         element: IncompressibleElement::C3D8,
         keep: None,
+        same_start: false,
+        facet_normals: false,
     })
     .expect("both codes solve the compressible hip");
     assert!(rel(same.ccx_peak, same.arthro_peak) < 0.05, "{same:?}");
@@ -766,6 +809,8 @@ fn hollow_hip_matches_calculix() {
         penalty_factor: 10.0,
         element: IncompressibleElement::C3D8I,
         keep: None,
+        same_start: false,
+        facet_normals: false,
     })
     .expect("both codes solve the bundled hip");
     assert!(rel(study.ccx_peak, study.arthro_peak) < 0.05, "{study:?}");
