@@ -51,7 +51,7 @@ use std::process::Command;
 use std::time::Instant;
 
 use arthro::contact::export::{ContactInpOptions, InpContactPair, write_contact_inp};
-use arthro::contact::{ContactParameters, NodeToSegment};
+use arthro::contact::{ContactParameters, NodeToSegment, Penalty};
 use arthro::fe::export::{
     IncompressibleElement, InpOptions, read_dat_contact_stress, read_dat_displacements,
     read_dat_total_force,
@@ -364,7 +364,8 @@ fn spherical_cap_on_block_matches_calculix() {
 }
 
 /// Hip case `ssm/walking` of `studies/anderson2010_hip_coarse.study`
-/// (`HIP_CCX_STUDY` picks another study, e.g. the full-density one) in both
+/// (`HIP_CCX_STUDY` picks another study, e.g. the full-density one, and
+/// `HIP_CCX_CASE` another case, e.g. `rigid/walking`) in both
 /// codes, for the README's performance and agreement record (the CI check
 /// is `hollow_hip_matches_calculix`).
 ///
@@ -395,15 +396,16 @@ fn spherical_cap_on_block_matches_calculix() {
 /// the study's (arthro's mean-dilatation hex; ccx C3D8, or C3D8I with
 /// `HIP_CCX_ELEMENT=C3D8I`).
 ///
-/// The same discrete problem: `HIP_CCX_SAME_START=1` compares ccx with
-/// arthro solved on the deck's own geometry (no seat, no offsets), and
-/// `HIP_CCX_FACET_NORMALS=1` adds facet normals in arthro. Measured
-/// 2026-12-20, compressible ν = 0.45 (6,810 nodes): the runner's solve
-/// against ccx, max |Δu| 0.0293 mm (12.2 % of max |u|), 317 nodes above
-/// 2 %; the same start, 0.0189 mm (7.8 %), 292 nodes; the same start with
-/// facet normals, 0.0137 mm (5.7 %, one slave node at the rim) and **2
-/// nodes above 2 %**, 0.0057 mm (2.4 %) off the slave surface, bone
-/// 0.86 %.
+/// The same discrete problem: `HIP_CCX_SAME_START=1` also compares ccx
+/// with arthro solved on the deck's own geometry (no seat, no offsets);
+/// `HIP_CCX_FACET_NORMALS=1` adds facet normals in arthro and
+/// `HIP_CCX_PURE_PENALTY=1` pure penalty at ccx's K (no multipliers), both
+/// as in ccx. Measured compressible ν = 0.45 (6,810 nodes, max |u|
+/// 0.241 mm): the runner's solve against ccx, max |Δu| 0.0293 mm (12.2 %),
+/// 317 nodes above 2 %; the same start, 0.0189 mm (7.8 %), 292 nodes; with
+/// facet normals, 0.0137 mm (5.7 %, one slave node at the rim), 2 nodes
+/// (2026-12-20); with facet normals and pure penalty, **0.00036 mm
+/// (0.15 %), 0 nodes** (2026-12-21). The CI test asserts the last.
 ///
 /// Recorded 2026-12-18, hollow shells (ccx 2.20, 1 thread, arthro 2
 /// threads): study cartilage, ccx C3D8, K = 10 ε: arthro 3.213 MPa,
@@ -436,6 +438,7 @@ fn coarse_hip_ssm_walking_in_calculix() {
     let cfg = HipCcx {
         study: std::env::var("HIP_CCX_STUDY")
             .unwrap_or_else(|_| "studies/anderson2010_hip_coarse.study".into()),
+        case: std::env::var("HIP_CCX_CASE").unwrap_or_else(|_| "ssm/walking".into()),
         cartilage,
         penalty_factor: std::env::var("HIP_CCX_PENALTY_FACTOR")
             .ok()
@@ -443,8 +446,10 @@ fn coarse_hip_ssm_walking_in_calculix() {
             .unwrap_or(10.0),
         element: hip_ccx_element(),
         keep: std::env::var_os("ARTHRO_KEEP_INP").map(std::path::PathBuf::from),
-        same_start: std::env::var_os("HIP_CCX_SAME_START").is_some(),
-        facet_normals: std::env::var_os("HIP_CCX_FACET_NORMALS").is_some(),
+        same_problem: std::env::var_os("HIP_CCX_SAME_START").map(|_| SameProblem {
+            facet_normals: std::env::var_os("HIP_CCX_FACET_NORMALS").is_some(),
+            pure_penalty: std::env::var_os("HIP_CCX_PURE_PENALTY").is_some(),
+        }),
     };
     let _ = hip_against_ccx(&cfg);
 }
@@ -465,15 +470,44 @@ enum HipCartilage {
 /// One hip cross-check run.
 struct HipCcx {
     study: String,
+    /// The case, e.g. `ssm/walking`.
+    case: String,
     cartilage: HipCartilage,
     penalty_factor: f64,
     element: IncompressibleElement,
     keep: Option<std::path::PathBuf>,
-    /// Compare ccx with arthro solved on the deck's geometry (no seat, no
-    /// offsets) instead of the runner's solve.
-    same_start: bool,
-    /// With `same_start`: facet normals in arthro's contact, as in ccx.
+    /// Also compare ccx with arthro solved on the deck's own geometry.
+    same_problem: Option<SameProblem>,
+}
+
+/// arthro solved again on the ccx deck's geometry (seated femur, thinned
+/// cartilage; no seat, no gap offsets), so that both codes start from the
+/// same discrete problem.
+#[derive(Debug, Clone, Copy)]
+struct SameProblem {
+    /// Facet normals in arthro's contact, as in ccx (else smoothed).
     facet_normals: bool,
+    /// arthro's contact as ccx's: pure penalty at ccx's K (else the
+    /// runner's augmented Lagrangian at ε).
+    pure_penalty: bool,
+}
+
+/// One arthro displacement field against ccx's (mm).
+#[derive(Debug, Clone, Copy)]
+struct DisplacementGap {
+    /// Largest |u| in ccx, all nodes.
+    max_u: f64,
+    /// Largest |Δu|, all nodes.
+    max_du: f64,
+    /// Nodes whose |Δu| exceeds 2 % of `max_u`, and how many of them are
+    /// slave nodes.
+    above_2pc: (usize, usize),
+    /// Largest |u| (ccx) and |Δu| over bone nodes not shared with cartilage.
+    bone_max_u: f64,
+    bone_max_du: f64,
+    /// The femur's rigid travel (mean over its tied nodes).
+    travel_arthro: [f64; 3],
+    travel_ccx: [f64; 3],
 }
 
 /// Both codes' answers (MPa, mm², N, mm).
@@ -485,10 +519,10 @@ struct HipCcxResult {
     ccx_peak: f64,
     ccx_area: f64,
     ccx_reaction: f64,
-    travel_arthro: [f64; 3],
-    travel_ccx: [f64; 3],
-    bone_max_u: f64,
-    bone_max_du: f64,
+    /// The runner's solve against ccx.
+    runner: DisplacementGap,
+    /// [`SameProblem`]'s solve against ccx, when asked for.
+    same_problem: Option<DisplacementGap>,
 }
 
 /// Solves the study's ssm/walking case in arthro (the runner's seating,
@@ -497,7 +531,7 @@ struct HipCcxResult {
 fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
     use arthro::contact::{Augmentation, Surface};
     use arthro::runner::stages;
-    let case = study_case(&cfg.study, "ssm/walking");
+    let case = study_case(&cfg.study, &cfg.case);
     let up = stages::hip_mesh_payload(&case).unwrap();
     let recipe = stages::hip_fe_recipe(&case).unwrap();
     let (mut model, slave, master) = stages::hip_fe_model(&up.mesh, &recipe).unwrap();
@@ -595,12 +629,19 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
     );
     let factor = cfg.penalty_factor;
     let seated = &deck.model;
-    let u_arthro = if cfg.same_start {
-        // arthro again, on the deck's own geometry (seated femur, thinned
-        // cartilage) without its seat and offsets: the same discrete
-        // problem as ccx's, up to the normals and the penalty
+    // arthro again, on the deck's own geometry (seated femur, thinned
+    // cartilage) without its seat and offsets: the same discrete problem as
+    // ccx's, up to the normals and the penalty when those are not matched
+    let same_problem = cfg.same_problem.map(|sp| {
         let mut same = params;
-        same.smooth_normals = !cfg.facet_normals;
+        same.smooth_normals = !sp.facet_normals;
+        if sp.pure_penalty {
+            let eps = NodeToSegment::new(seated, &slave, &master, &same)
+                .unwrap()
+                .penalty();
+            same.augmentation = None;
+            same.penalty = Penalty::Value(factor * eps);
+        }
         let pair = NodeToSegment::new(seated, &slave, &master, &same).unwrap();
         let spring =
             arthro::contact::GroundingSpring::automatic(seated, 0, pair.node_stiffness()).unwrap();
@@ -609,17 +650,14 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
         let sol = solve_with(seated, &recipe.settings, &extras, None).unwrap();
         let r = pair.results(seated, &sol.displacements).unwrap();
         println!(
-            "arthro on the deck's geometry (smoothed normals: {}): {:.1} s, {} Newton iterations, nodal peak {:.3} MPa",
-            same.smooth_normals,
+            "arthro on the deck's geometry ({sp:?}, ε = {:.3} MPa/mm): {:.1} s, {} Newton iterations, nodal peak {:.3} MPa",
+            pair.penalty(),
             t.elapsed().as_secs_f64(),
             sol.history.iterations.len(),
             r[0].max_pressure
         );
         sol.displacements
-    } else {
-        u_arthro
-    };
-    let femoral = common::block_nodes(seated, |name| name.starts_with("femoral"));
+    });
     let cc = match run_ccx(
         seated,
         std::slice::from_ref(&deck.pair),
@@ -653,79 +691,14 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
     }
     let f = cc.reaction;
     let reaction = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-    let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    let max_u = cc.u.iter().map(norm).fold(0.0f64, f64::max);
-    let max_du = u_arthro
-        .iter()
-        .zip(&cc.u)
-        .map(|(a, c)| norm(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]))
-        .fold(0.0f64, f64::max);
-    // where the difference sits: the femur's rigid travel (mean over its
-    // rim nodes) and the pelvis side
-    let rim = &model.rigid_bodies[0].tied_nodes;
-    let mean = |u: &[[f64; 3]]| {
-        let mut m = [0.0; 3];
-        for &n in rim {
-            for k in 0..3 {
-                m[k] += u[n][k] / rim.len().max(1) as f64;
-            }
-        }
-        m
-    };
-    let (ta, tc) = (mean(&u_arthro), mean(&cc.u));
-    let off_surface_du = u_arthro
-        .iter()
-        .zip(&cc.u)
-        .enumerate()
-        .filter(|(n, _)| !s.nodes.contains(n))
-        .map(|(_, (a, c))| norm(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]))
-        .fold(0.0f64, f64::max);
-    let over: Vec<usize> = (0..cc.u.len())
-        .filter(|&n| {
-            let (a, c) = (u_arthro[n], cc.u[n]);
-            norm(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]) > 0.02 * max_u
-        })
-        .collect();
+    let slave_nodes: BTreeSet<usize> = s.nodes.iter().copied().collect();
+    let runner = displacement_gap(seated, &slave_nodes, &u_arthro, &cc.u, "the runner's solve");
+    let same_problem =
+        same_problem.map(|u| displacement_gap(seated, &slave_nodes, &u, &cc.u, "the same problem"));
     println!(
-        "max |Δu| off the slave surface {off_surface_du:.5} mm; {} nodes above 2 % of max |u| ({} of them slave nodes)",
-        over.len(),
-        over.iter().filter(|n| s.nodes.contains(n)).count()
-    );
-    // bone nodes not shared with cartilage: the shells' deflection
-    let cartilage_nodes = common::block_nodes(&model, |name| name.ends_with("cartilage"));
-    let (mut bone_u, mut bone_du) = (0.0f64, 0.0f64);
-    for b in model.blocks.iter().filter(|b| b.name.ends_with("bone")) {
-        for &n in b.elements.iter().flatten() {
-            if !cartilage_nodes.contains(&n) {
-                let (a, c) = (u_arthro[n], cc.u[n]);
-                bone_u = bone_u.max(norm(&c));
-                bone_du = bone_du.max(norm(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]));
-            }
-        }
-    }
-    println!(
-        "bone nodes off the cartilage: max |u| {bone_u:.5} mm, max |Δu| {bone_du:.6} mm ({:.3} %)",
-        100.0 * bone_du / bone_u
-    );
-    let (mut pelvis_du, mut worst) = (0.0f64, 0);
-    for (n, (a, c)) in u_arthro.iter().zip(&cc.u).enumerate() {
-        let d = norm(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]);
-        if !femoral.contains(&n) && d > pelvis_du {
-            (pelvis_du, worst) = (d, n);
-        }
-    }
-    println!(
-        "femur travel: arthro {ta:.5?} mm, ccx {tc:.5?} mm; pelvis side max |Δu| {pelvis_du:.5} mm at node {worst} {:.3?} (slave node: {}; arthro {:.5?}, ccx {:.5?})",
-        model.nodes[worst],
-        s.nodes.contains(&worst),
-        u_arthro[worst],
-        cc.u[worst]
-    );
-    println!(
-        "ccx (K = {factor} ε, femur seated by {seat:?} mm): {:.1} s, peak {peak:.3} MPa (acetabular faces; nodal {nodal_peak:.3}), mean {:.3} MPa, area {area:.1} mm², support reaction {reaction:.2} N; max |u| {max_u:.4} mm, max |Δu| {max_du:.5} mm ({:.3} % of max |u|)",
+        "ccx (K = {factor} ε, femur seated by {seat:?} mm): {:.1} s, peak {peak:.3} MPa (acetabular faces; nodal {nodal_peak:.3}), mean {:.3} MPa, area {area:.1} mm², support reaction {reaction:.2} N",
         cc.seconds,
         load / area.max(1e-300),
-        100.0 * max_du / max_u
     );
     Some(HipCcxResult {
         arthro_peak: a["peak_pressure"] * 1e-6,
@@ -734,11 +707,89 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
         ccx_peak: peak,
         ccx_area: area,
         ccx_reaction: reaction,
-        travel_arthro: ta,
-        travel_ccx: tc,
-        bone_max_u: bone_u,
-        bone_max_du: bone_du,
+        runner,
+        same_problem,
     })
+}
+
+/// Compares arthro's displacements `ua` with ccx's `uc` on the hip model
+/// and prints where they differ (`label` names arthro's solve).
+fn displacement_gap(
+    model: &Model,
+    slave_nodes: &BTreeSet<usize>,
+    ua: &[[f64; 3]],
+    uc: &[[f64; 3]],
+    label: &str,
+) -> DisplacementGap {
+    let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let du: Vec<f64> = ua
+        .iter()
+        .zip(uc)
+        .map(|(a, c)| norm(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]))
+        .collect();
+    let max_u = uc.iter().map(norm).fold(0.0f64, f64::max);
+    let (mut max_du, mut worst) = (0.0f64, 0);
+    for (n, &d) in du.iter().enumerate() {
+        if d > max_du {
+            (max_du, worst) = (d, n);
+        }
+    }
+    let off_surface_du = du
+        .iter()
+        .enumerate()
+        .filter(|(n, _)| !slave_nodes.contains(n))
+        .map(|(_, &d)| d)
+        .fold(0.0f64, f64::max);
+    let above: Vec<usize> = (0..du.len()).filter(|&n| du[n] > 0.02 * max_u).collect();
+    let above_slave = above.iter().filter(|n| slave_nodes.contains(n)).count();
+    // bone nodes not shared with cartilage: the shells' deflection
+    let cartilage_nodes = common::block_nodes(model, |name| name.ends_with("cartilage"));
+    let (mut bone_max_u, mut bone_max_du) = (0.0f64, 0.0f64);
+    for b in model.blocks.iter().filter(|b| b.name.ends_with("bone")) {
+        for &n in b.elements.iter().flatten() {
+            if !cartilage_nodes.contains(&n) {
+                bone_max_u = bone_max_u.max(norm(&uc[n]));
+                bone_max_du = bone_max_du.max(du[n]);
+            }
+        }
+    }
+    // the femur's rigid travel: the mean over its tied nodes
+    let tied = &model.rigid_bodies[0].tied_nodes;
+    let mean = |u: &[[f64; 3]]| {
+        let mut m = [0.0; 3];
+        for &n in tied {
+            for k in 0..3 {
+                m[k] += u[n][k] / tied.len().max(1) as f64;
+            }
+        }
+        m
+    };
+    let (travel_arthro, travel_ccx) = (mean(ua), mean(uc));
+    println!(
+        "{label} against ccx: max |u| {max_u:.4} mm, max |Δu| {max_du:.5} mm ({:.2} %) at node {worst} {:.3?} (slave node: {}; block {:?}; arthro {:.5?}, ccx {:.5?}); off the slave surface {off_surface_du:.5} mm; {} nodes above 2 % ({above_slave} slave nodes); bone max |u| {bone_max_u:.5} mm, max |Δu| {bone_max_du:.6} mm ({:.3} %); femur travel arthro {travel_arthro:.5?}, ccx {travel_ccx:.5?} mm",
+        100.0 * max_du / max_u,
+        model.nodes[worst],
+        slave_nodes.contains(&worst),
+        model
+            .blocks
+            .iter()
+            .filter(|b| b.elements.iter().flatten().any(|&n| n == worst))
+            .map(|b| b.name.as_str())
+            .collect::<Vec<_>>(),
+        ua[worst],
+        uc[worst],
+        above.len(),
+        100.0 * bone_max_du / bone_max_u,
+    );
+    DisplacementGap {
+        max_u,
+        max_du,
+        above_2pc: (above.len(), above_slave),
+        bone_max_u,
+        bone_max_du,
+        travel_arthro,
+        travel_ccx,
+    }
 }
 
 /// The bundled hollow hip against CalculiX (coarse ssm/walking, the same
@@ -746,21 +797,22 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
 /// K = 10 ε, arthro's augmented Lagrangian to the study's gap tolerance).
 ///
 /// 1. *Same discretisation*: compressible cartilage (ν = 0.45, the
-///    study's G) on the plain displacement hex in both codes. Tolerances:
-///    peak and area within 5 % (the issue's; ccx's penalty at 10 ε leaves
-///    a few per cent, see the record test), support reaction = applied
-///    force within 0.1 %; displacements of the bone (nodes off the
-///    cartilage) within 2 % of the largest, the femur's travel within 2 %.
-///    The cartilage's own nodes are not held to 2 %: its surface nodes
-///    slide tangentially by up to 13 % of the largest |u| differently
-///    (0.03 mm; 6 % off the surface). The likely cause (not isolated):
-///    arthro's contact force acts along smoothed normals, ccx's along
-///    facet normals, ~3° apart on this 2.5 mm mesh of a 26 mm sphere, and
-///    the tangential 5 % of 3.7 MPa shears the 1.3 mm layer by ~0.02 mm
-///    (the spherical-cap test, facet normals in both, agrees to 0.015 %).
-///    With facet normals in arthro's hip too (a scratch build, 2026-12-20)
-///    the largest difference halves, to 0.016 mm (6.6 %); the rest is not
-///    isolated (docs item 15).
+///    study's G) on the plain displacement hex in both codes.
+///    * *The runner's solve* (seat, gap offsets, smoothed normals,
+///      augmented Lagrangian) against ccx. Tolerances: peak and area within
+///      5 % (the issue's; ccx's penalty at 10 ε leaves a few per cent, see
+///      the record test), support reaction = applied force within 0.1 %;
+///      displacements of the bone (nodes off the cartilage) within 2 % of
+///      the largest, the femur's travel within 2 %. The cartilage's own
+///      nodes differ by up to 12 % of the largest |u| (0.029 mm, at the
+///      rim), because the two codes solve slightly different problems:
+///    * *The same problem*: arthro solved again on the deck's own geometry
+///      (seated femur, thinned cartilage, no offsets) with facet normals
+///      and pure penalty at ccx's K, i.e. ccx's contact exactly. Tolerance:
+///      **every node's displacement within 2 % of the largest** (the
+///      issue's). So the 12 % above is the start (gap offsets against a
+///      thinned layer: 7.8 %), the normals and the multipliers, not the
+///      solver: docs item 17.
 /// 2. *The study's incompressible cartilage*: arthro's mean-dilatation hex
 ///    against ccx's incompatible-mode C3D8I (ccx has no mean-dilatation or
 ///    hybrid hex8; its fully integrated C3D8 locks volumetrically here,
@@ -768,12 +820,12 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
 ///    `docs/hip-fe-contact.md` item 12). Peak and area within 5 %;
 ///    displacements are not compared (two different elements).
 ///
-/// Measured 2026-12-20 (ccx 2.20, 1 thread; the thinned deck): (1) arthro
-/// 3.629 MPa, 1684.2 mm²; ccx 3.722 MPa (+2.6 %), 1688.9 mm² (+0.28 %),
-/// 157 s; bone displacements 0.95 %, femur travel 0.39 %; (2) arthro
-/// 3.213 MPa, 1563.1 mm²; ccx 3.343 MPa (+4.0 %), 1522.3 mm² (−2.6 %),
-/// 167 s. (With ccx's `ADJUST`, 2026-12-18: 3.725 / 1683.5, 61 s, 0.90 %,
-/// 0.36 %; 3.337 / 1516.9, 66 s.)
+/// Measured 2026-12-21 (ccx 2.20, 1 thread; the thinned deck): (1) arthro
+/// 3.629 MPa, 1684.2 mm²; ccx 3.722 MPa (+2.6 %), 1688.9 mm² (+0.28 %);
+/// bone displacements 0.95 %, femur travel 0.39 %; the same problem: max
+/// |Δu| 0.00036 mm, 0.15 % of max |u| = 0.241 mm (bone 0.13 %), 0 nodes
+/// above 2 %; (2) (2026-12-20) arthro 3.213 MPa, 1563.1 mm²; ccx 3.343 MPa
+/// (+4.0 %), 1522.3 mm² (−2.6 %), 167 s.
 #[test]
 fn hollow_hip_matches_calculix() {
     if !ccx_available() {
@@ -782,22 +834,34 @@ fn hollow_hip_matches_calculix() {
     let rel = |a: f64, b: f64| (a - b).abs() / b;
     let same = hip_against_ccx(&HipCcx {
         study: "studies/anderson2010_hip_coarse.study".into(),
+        case: "ssm/walking".into(),
         cartilage: HipCartilage::Compressible(0.45),
         penalty_factor: 10.0,
         element: IncompressibleElement::C3D8,
         keep: None,
-        same_start: false,
-        facet_normals: false,
+        same_problem: Some(SameProblem {
+            facet_normals: true,
+            pure_penalty: true,
+        }),
     })
     .expect("both codes solve the compressible hip");
     assert!(rel(same.ccx_peak, same.arthro_peak) < 0.05, "{same:?}");
     assert!(rel(same.ccx_area, same.arthro_area) < 0.05, "{same:?}");
     assert!(rel(same.ccx_reaction, same.arthro_force) < 1e-3, "{same:?}");
+    // the same discrete problem: every node
+    let sp = same.same_problem.expect("the same problem was solved");
+    assert!(
+        sp.max_du < 0.02 * sp.max_u,
+        "{} nodes ({} on the slave surface) above 2 %: {sp:?}",
+        sp.above_2pc.0,
+        sp.above_2pc.1
+    );
     // the shells and the femur's travel; the cartilage surface's tangential
     // displacements differ more (doc comment)
-    assert!(same.bone_max_du < 0.02 * same.bone_max_u, "{same:?}");
-    let d = [0, 1, 2].map(|k| same.travel_arthro[k] - same.travel_ccx[k]);
-    let t = same.travel_ccx;
+    let runner = same.runner;
+    assert!(runner.bone_max_du < 0.02 * runner.bone_max_u, "{same:?}");
+    let d = [0, 1, 2].map(|k| runner.travel_arthro[k] - runner.travel_ccx[k]);
+    let t = runner.travel_ccx;
     assert!(
         (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
             < 0.02 * (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt(),
@@ -805,12 +869,12 @@ fn hollow_hip_matches_calculix() {
     );
     let study = hip_against_ccx(&HipCcx {
         study: "studies/anderson2010_hip_coarse.study".into(),
+        case: "ssm/walking".into(),
         cartilage: HipCartilage::Study,
         penalty_factor: 10.0,
         element: IncompressibleElement::C3D8I,
         keep: None,
-        same_start: false,
-        facet_normals: false,
+        same_problem: None,
     })
     .expect("both codes solve the bundled hip");
     assert!(rel(study.ccx_peak, study.arthro_peak) < 0.05, "{study:?}");
