@@ -305,3 +305,54 @@ fn diagnose_writes_a_diagnosis_log() {
     assert_eq!(d.body["study"], "day2024_knee");
     assert_eq!(d.body["candidates"].as_array().unwrap().len(), 2);
 }
+
+/// An export needs meshes, not solves: on an empty cache `export` meshes
+/// the hip cases and writes their decks without solving any case (no
+/// `solve` entries in the cache), and says why the knee cases (meshed
+/// inside their solve) have nothing to export.
+#[test]
+fn export_meshes_without_solving() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let hip = root.join("studies/anderson2010_hip_coarse.study");
+    let (ok, out, err) = arthro(
+        dir.path(),
+        &[
+            "export",
+            hip.to_str().unwrap(),
+            "--inp",
+            "inp",
+            "--vtu",
+            "vtu",
+            "-q",
+            "--only",
+            "*/walking",
+        ],
+    );
+    assert!(ok, "{out}{err}");
+    for case in ["ssm", "model1", "rigid", "smoothed", "sphere", "conchoid"] {
+        assert!(
+            dir.path().join(format!("inp/{case}_walking.inp")).is_file(),
+            "{out}{err}"
+        );
+        assert!(dir.path().join(format!("vtu/{case}.vtu")).is_file());
+    }
+    let cache = dir.path().join(".arthro/cache");
+    assert!(cache.join("mesh").is_dir());
+    assert!(!cache.join("solve").exists(), "an export solved a case");
+
+    let knee = root.join("studies/day2024_knee.study");
+    let (ok, out, err) = arthro(
+        dir.path(),
+        &["export", knee.to_str().unwrap(), "--inp", "knee", "-q"],
+    );
+    assert!(ok, "{out}{err}");
+    assert!(
+        err.contains("skipped intact/") && err.contains("mesh inside their solve stage"),
+        "{err}"
+    );
+    assert!(
+        !cache.join("solve").exists(),
+        "an export solved a knee case"
+    );
+}

@@ -118,6 +118,8 @@ pub struct ContactInpOptions {
     /// Node sets (name, 0-based model nodes) whose total reaction force is
     /// printed (`*NODE PRINT, NSET=name, TOTALS=ONLY` RF; read back with
     /// [`read_dat_total_force`](crate::fe::export::read_dat_total_force)).
+    /// Index `nodes.len() + 2 b` is rigid body `b`'s reference node, as the
+    /// deck numbers it (a held rigid body's support reaction).
     /// Names must be valid CalculiX set names and not clash with `NALL`,
     /// `B<i>`, `RB<i>`.
     pub reaction_sets: Vec<(String, Vec<usize>)>,
@@ -207,8 +209,9 @@ pub fn write_contact_inp(
         writeln!(md, "*CONTACT PAIR, INTERACTION=SI{i}, TYPE={kind}{adjust}").map_err(io)?;
         writeln!(md, "SLAVE{i}, MASTER{i}").map_err(io)?;
     }
+    let numbered = model.nodes.len() + 2 * model.rigid_bodies.len();
     for (name, nodes) in &opt.reaction_sets {
-        if nodes.is_empty() || nodes.iter().any(|&n| n >= model.nodes.len()) {
+        if nodes.is_empty() || nodes.iter().any(|&n| n >= numbered) {
             return Err(FeError::InvalidBoundaryCondition(format!(
                 "reaction set {name}: empty or node out of range"
             )));

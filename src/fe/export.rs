@@ -21,6 +21,8 @@
 //! Rigid bodies: `*RIGID BODY, NSET=..., REF NODE=..., ROT NODE=...`
 //! (CalculiX uses a second node for the rotational dofs), with the body's
 //! translation/rotation BCs on those nodes and its force/moment as `*CLOAD`.
+//! A rigid block's elements get a placeholder `*ELASTIC` (ccx wants a
+//! material on every element; tied to the body, they carry no load).
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -197,18 +199,16 @@ pub(crate) fn write_inp_sections(
             groups.entry(s.to_bits()).or_default().push(eid);
             eid += 1;
         }
-        if !matches!(blk.material, Material::Rigid { .. }) {
-            if groups.len() == 1 {
-                let (k, _) = groups
-                    .iter()
-                    .next()
-                    .map(|(k, v)| (*k, v.clone()))
-                    .unwrap_or_default();
-                elsets.push((format!("B{bi}"), Vec::new(), Some((bi, f64::from_bits(k)))));
-            } else {
-                for (gi, (k, ids)) in groups.into_iter().enumerate() {
-                    elsets.push((format!("B{bi}S{gi}"), ids, Some((bi, f64::from_bits(k)))));
-                }
+        if groups.len() == 1 {
+            let (k, _) = groups
+                .iter()
+                .next()
+                .map(|(k, v)| (*k, v.clone()))
+                .unwrap_or_default();
+            elsets.push((format!("B{bi}"), Vec::new(), Some((bi, f64::from_bits(k)))));
+        } else {
+            for (gi, (k, ids)) in groups.into_iter().enumerate() {
+                elsets.push((format!("B{bi}S{gi}"), ids, Some((bi, f64::from_bits(k)))));
             }
         }
     }
@@ -261,7 +261,18 @@ pub(crate) fn write_inp_sections(
                 )
                 .map_err(io)?;
             }
-            Material::Rigid { .. } => {}
+            Material::Rigid { body } => {
+                // ccx needs a material on every element; a rigid block's
+                // nodes are all tied to its *RIGID BODY, so this one carries
+                // no load and does not change the answer
+                writeln!(
+                    out,
+                    "** rigid block: its nodes are tied to RB{body}; the material only completes the deck"
+                )
+                .map_err(io)?;
+                writeln!(out, "*ELASTIC").map_err(io)?;
+                writeln!(out, "1, 0.3").map_err(io)?;
+            }
         }
         writeln!(out, "*SOLID SECTION, ELSET={name}, MATERIAL=M{name}").map_err(io)?;
     }
@@ -526,6 +537,54 @@ pub fn read_dat_total_force(text: &str, set: &str) -> Result<[f64; 3], FeError> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// ccx refuses a deck with an element without material ("no material
+    /// was assigned"): a rigid block's elements get one too, and its nodes
+    /// are the body's.
+    #[test]
+    fn every_block_has_a_section_rigid_ones_too() {
+        use crate::fe::mesh::BoxMesh;
+        use crate::fe::{ElementBlock, Formulation, RigidBody};
+        let m = BoxMesh::new([1, 1, 2], [1.0, 1.0, 2.0]);
+        let (lower, upper) = (m.elements[0], m.elements[1]);
+        let block = |name: &str, e: [usize; 8], material| ElementBlock {
+            name: name.into(),
+            elements: vec![e],
+            material,
+            formulation: Formulation::Displacement,
+            modulus_scale: None,
+        };
+        let mut body = RigidBody::new("punch", [0.5, 0.5, 2.0]);
+        body.translation = [Some(0.0), Some(0.0), Some(-0.1)];
+        let model = Model {
+            nodes: m.nodes,
+            blocks: vec![
+                block(
+                    "soft",
+                    lower,
+                    Material::StVenantKirchhoff {
+                        youngs_modulus: 1.0,
+                        poisson_ratio: 0.3,
+                    },
+                ),
+                block("punch", upper, Material::Rigid { body: 0 }),
+            ],
+            rigid_bodies: vec![body],
+            ..Model::default()
+        };
+        let mut out = Vec::new();
+        write_inp(&model, &mut out).unwrap();
+        let deck = String::from_utf8(out).unwrap();
+        assert!(
+            deck.contains("*SOLID SECTION, ELSET=B0, MATERIAL=MB0"),
+            "{deck}"
+        );
+        assert!(
+            deck.contains("*SOLID SECTION, ELSET=B1, MATERIAL=MB1"),
+            "{deck}"
+        );
+        assert!(deck.contains("*RIGID BODY, NSET=RB0"), "{deck}");
+    }
 
     #[test]
     fn parses_dat_tables_and_keeps_last() {

@@ -9,12 +9,19 @@
 //! nodes onto the master. CalculiX's own `ADJUST` of `*CONTACT PAIR` would do
 //! the second, but on the full-density hip it inverts elements
 //! (docs/hip-fe-contact.md, item 16).
+//!
+//! An export runs each case only up to its mesh ([`MeshesOnly`]): a deck
+//! or a VTU needs the mesh, not the solve. The mesh stages are keyed as in
+//! a full run, so they come from the cache when the study ran before, and
+//! a later run finds them there.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 use super::stages::{self, HipFeRecipe, StandardPipeline};
-use super::{RunOptions, RunReport, StageError};
+use super::{
+    Pipeline, PlannedStage, Product, Progress, RunOptions, RunReport, StageError, StagePlan, Status,
+};
 use crate::contact::HexFace;
 use crate::contact::NodeToSegment;
 use crate::contact::export::{ContactInpOptions, InpContactPair, write_contact_inp};
@@ -44,6 +51,55 @@ fn case_mesh(report: &RunReport, case: &super::CaseResult) -> Result<Option<HexM
     }
 }
 
+/// The standard pipeline cut after each case's mesh stage. A case without
+/// a mesh stage of its own (the knee meshes inside its solve) gets no
+/// stage that computes: its chain is one not-computable stage saying so.
+pub struct MeshesOnly;
+
+impl Pipeline for MeshesOnly {
+    fn plan(&self, case: &Case) -> Vec<StagePlan> {
+        let mut plan = StandardPipeline.plan(case);
+        let stage_of = |p: &StagePlan| match p {
+            StagePlan::Run(s) => s.stage,
+            StagePlan::NotComputable { stage, .. } => *stage,
+        };
+        match plan.iter().position(|p| stage_of(p) == Stage::Mesh) {
+            Some(i) => {
+                plan.truncate(i + 1);
+                plan
+            }
+            None => vec![StagePlan::NotComputable {
+                stage: Stage::Mesh,
+                reason: format!(
+                    "`{}` cases mesh inside their solve stage; nothing to export for them yet",
+                    case.specimen.kind
+                ),
+            }],
+        }
+    }
+
+    fn compute(
+        &self,
+        stage: &PlannedStage,
+        upstream: Option<&[u8]>,
+        progress: &Progress<'_>,
+    ) -> Result<Product, StageError> {
+        StandardPipeline.compute(stage, upstream, progress)
+    }
+}
+
+/// Why `case` has no mesh in `report`: its mesh stage's status, or the
+/// first stage that did not produce a result.
+fn no_mesh_reason(case: &super::CaseResult) -> String {
+    let why = case.stages.iter().find_map(|s| match &s.status {
+        Status::NotComputable(r) => Some(r.clone()),
+        Status::Failed(e) => Some(format!("{} failed: {e}", s.stage.name())),
+        Status::Skipped if s.stage == Stage::Mesh => Some("an upstream stage failed".into()),
+        _ => None,
+    });
+    why.unwrap_or_else(|| "no mesh was produced".into())
+}
+
 /// Writes `bytes` to `dir/name` through a temporary file and a rename, so
 /// that an interrupted export leaves no half-written file.
 fn write_whole(dir: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf, String> {
@@ -55,10 +111,10 @@ fn write_whole(dir: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf, String> 
 }
 
 /// Write the mesh of every selected case as VTU, one file per distinct
-/// mesh, named after the first case's variant. Runs the study first (from
-/// the cache where it can).
+/// mesh, named after the first case's variant. Runs the study's cases up to
+/// their meshes first (from the cache where it can).
 pub fn export_vtu(study: &Study, opts: &RunOptions, dir: &Path) -> Result<Vec<PathBuf>, String> {
-    let report = super::run(study, &StandardPipeline, opts).map_err(|e| e.to_string())?;
+    let report = super::run(study, &MeshesOnly, opts).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut written = Vec::new();
     let mut done = BTreeSet::new();
@@ -102,7 +158,7 @@ pub fn export_inp(
     opts: &RunOptions,
     dir: &Path,
 ) -> Result<(Vec<PathBuf>, Vec<Skipped>), String> {
-    let report = super::run(study, &StandardPipeline, opts).map_err(|e| e.to_string())?;
+    let report = super::run(study, &MeshesOnly, opts).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut written = Vec::new();
     let mut skipped = Vec::new();
@@ -110,7 +166,7 @@ pub fn export_inp(
         let hex = match case_mesh(&report, c)? {
             Some(h) => h,
             None => {
-                skipped.push((c.case.name.clone(), "no mesh was produced".into()));
+                skipped.push((c.case.name.clone(), no_mesh_reason(c)));
                 continue;
             }
         };
@@ -236,10 +292,19 @@ pub fn hip_ccx_deck(
     let mut ip = InpContactPair::from_contact(&seated, &fresh, slave, master);
     ip.penalty *= penalty_factor;
     ip.tension *= penalty_factor;
+    // the support: the held nodes, and the reference node of a rigid body
+    // held in translation (the pelvis of rigid-bone variants)
+    let held_bodies = seated
+        .rigid_bodies
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| b.translation.iter().all(Option::is_some))
+        .map(|(b, _)| seated.nodes.len() + 2 * b);
     let support: Vec<usize> = seated
         .prescribed
         .iter()
         .map(|p| p.node)
+        .chain(held_bodies)
         .collect::<BTreeSet<_>>()
         .into_iter()
         .collect();
@@ -283,20 +348,18 @@ fn thin_columns(model: &mut Model, block: usize, moves: &[(usize, [f64; 3])]) {
     };
     let mut shifts: Vec<(usize, [f64; 3])> = Vec::new();
     for &(top, v) in moves {
+        // down the column: each node's one partner other than the node
+        // above it, until the bottom (no such partner) or a fork
         let mut column = vec![top];
-        let mut prev = usize::MAX;
-        while let Some(next) = partners.get(column.last().unwrap_or(&top)).and_then(|p| {
-            let mut rest = p.iter().copied().filter(|&n| n != prev);
-            match (rest.next(), rest.next()) {
-                (Some(n), None) => Some(n),
-                _ => None,
-            }
-        }) {
-            if column.contains(&next) {
-                break;
-            }
-            prev = *column.last().unwrap_or(&top);
+        let (mut here, mut above) = (top, None);
+        while let Some(p) = partners.get(&here) {
+            let mut rest = p.iter().copied().filter(|&n| Some(n) != above);
+            let next = match (rest.next(), rest.next()) {
+                (Some(n), None) if !column.contains(&n) => n,
+                _ => break,
+            };
             column.push(next);
+            (here, above) = (next, Some(here));
         }
         let arc: Vec<f64> = std::iter::once(0.0)
             .chain(column.windows(2).scan(0.0, |acc, w| {
