@@ -270,6 +270,9 @@ impl HipParams {
     pub const ACETABULAR_INCLINATION_DEG: ParamRange = ParamRange::new(0.0, 90.0);
     /// Range of the acetabular anteversion (deg).
     pub const ACETABULAR_ANTEVERSION_DEG: ParamRange = ParamRange::new(-60.0, 60.0);
+    /// Range of the highest spherical-harmonic degree of the irregular
+    /// fields, `sh_max_degree` (which must also be ≥ `sh_min_degree`).
+    pub const SH_MAX_DEGREE: ParamRange = ParamRange::new(2.0, 40.0);
     /// Range of the acetabular rim's polar angle (deg).
     pub const RIM_DEG: ParamRange = ParamRange::new(10.0, 140.0);
     /// Range of the fossa boundary's mean polar angle (deg).
@@ -305,11 +308,16 @@ impl HipParams {
             self.acetabular_thickness_variation,
             Self::THICKNESS_VARIATION,
         )?;
-        if self.sh_max_degree < self.sh_min_degree || self.sh_max_degree > 40 {
+        in_range(
+            "sh_max_degree",
+            self.sh_max_degree as f64,
+            Self::SH_MAX_DEGREE,
+        )?;
+        if self.sh_max_degree < self.sh_min_degree {
             return Err(GeometryError::InvalidParameter {
                 name: "sh_max_degree",
                 value: self.sh_max_degree as f64,
-                reason: "must be ≥ sh_min_degree and ≤ 40",
+                reason: "must be ≥ sh_min_degree",
             });
         }
         in_range("sh_decay", self.sh_decay, Self::SH_DECAY)?;
@@ -1099,6 +1107,24 @@ mod tests {
             e.to_string(),
             "invalid parameter `local_incongruity` = -0.1: must be in [0, 2]"
         );
+        let top = HipParams::SH_MAX_DEGREE.max as usize;
+        assert!(
+            at(HipParams {
+                sh_max_degree: top,
+                ..d()
+            })
+            .is_ok()
+        );
+        assert!(matches!(
+            at(HipParams {
+                sh_max_degree: top + 1,
+                ..d()
+            }),
+            Err(GeometryError::OutOfRange {
+                name: "sh_max_degree",
+                ..
+            })
+        ));
     }
 
     #[test]

@@ -209,9 +209,9 @@ const HIP_FIELDS: &[FieldSpec] = &[
     ),
     // the shortest wavelength of the irregular surface and thickness fields
     // (HipParams sh_max_degree)
-    opt("irregularity_max_degree", Integer).within(
-        2.0,
-        40.0,
+    opt("irregularity_max_degree", Integer).ranged(
+        HipParams::SH_MAX_DEGREE,
+        1.0,
         "the highest spherical-harmonic degree of the specimen's irregular fields; degree l has a wavelength of about 2 pi R / l (8, the default, is about 20 mm on the femoral head)",
     ),
     // the zonal (conchoid-like) femoral thickness term, a calibrated constant
