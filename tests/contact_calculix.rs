@@ -405,7 +405,13 @@ fn spherical_cap_on_block_matches_calculix() {
 /// 317 nodes above 2 %; the same start, 0.0189 mm (7.8 %), 292 nodes; with
 /// facet normals, 0.0137 mm (5.7 %, one slave node at the rim), 2 nodes
 /// (2026-12-20); with facet normals and pure penalty, **0.00036 mm
-/// (0.15 %), 0 nodes** (2026-12-21). The CI test asserts the last.
+/// (0.15 %), 0 nodes**, and the runner's measure on that solve peak 3.781
+/// MPa / 1688.9 mm² against ccx's 3.722 / 1688.9 (2026-12-21). The CI test
+/// asserts the displacements. `HIP_CCX_CASE=rigid/walking` (Model 2),
+/// 2026-12-21: ccx C3D8I 4.409 MPa / 1216.6 mm² against arthro's 4.813 /
+/// 1225.5; ν = 0.45, the same problem: 9 nodes above 2 % (up to 20.7 %,
+/// slave nodes near the contact's edge), peak 4.597 / 4.539 MPa, area
+/// 1332.8 / 1332.9 mm².
 ///
 /// Recorded 2026-12-18, hollow shells (ccx 2.20, 1 thread, arthro 2
 /// threads): study cartilage, ccx C3D8, K = 10 ε: arthro 3.213 MPa,
@@ -649,8 +655,23 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
         let t = Instant::now();
         let sol = solve_with(seated, &recipe.settings, &extras, None).unwrap();
         let r = pair.results(seated, &sol.displacements).unwrap();
+        // the runner's measure on this solve, from the nodal (current-area)
+        // pressure as ccx reports it
+        let mut nodal = vec![0.0; seated.nodes.len()];
+        for s in &r[0].slave {
+            nodal[s.node] = s.pressure;
+        }
+        let x = arthro::contact::current_positions(&seated.nodes, &sol.displacements);
+        let faces = &up.mesh.face_sets["acetabular_articular"];
+        let (mut peak, mut area) = (0.0f64, 0.0);
+        for (_, p, a) in stages::face_mean_pressures(&up.mesh, faces, &nodal, &x) {
+            peak = peak.max(p);
+            if p > recipe.hip_fe.threshold {
+                area += a;
+            }
+        }
         println!(
-            "arthro on the deck's geometry ({sp:?}, ε = {:.3} MPa/mm): {:.1} s, {} Newton iterations, nodal peak {:.3} MPa",
+            "arthro on the deck's geometry ({sp:?}, ε = {:.3} MPa/mm): {:.1} s, {} Newton iterations, nodal peak {:.3} MPa; peak {peak:.3} MPa (acetabular faces), area {area:.1} mm²",
             pair.penalty(),
             t.elapsed().as_secs_f64(),
             sol.history.iterations.len(),
