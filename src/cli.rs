@@ -367,8 +367,9 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
         jobs: opts.jobs,
     };
     let mut messages = record::run_messages(&ctx, &report, &verdicts, started);
-    let dir = runs_dir.join(&s.name);
-    let path = record::new_run_path(&dir, started);
+    let run = record::RunId::reserve(&runs_dir.join(&s.name), started, ".mcap")
+        .map_err(|e| format!("error: could not take a run id: {e}"))?;
+    let path = run.log().to_path_buf();
     if !run_calibrations(file, &s, &pipeline, &opts, &path, &mut messages) {
         failed = true;
     }
@@ -397,7 +398,8 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
     let knee = report::knee::knee_cases(&report);
     knee_outputs(&s.name, &knee, &path, &mut messages);
     pool.install(|| paraview_outputs(&path, &fields, &knee));
-    record::write_mcap(&path, &messages)
+    let path = run
+        .write_log(&messages)
         .map_err(|e| format!("error: could not write the run log: {e}"))?;
     println!("run log: {}", path.display());
     Ok(if failed {
@@ -808,8 +810,8 @@ fn diagnose(
         diagnosis::write_maps(&d, &data, &model, &candidates, dir)
             .map_err(|e| format!("error: {e}"))?;
     }
-    let log = record::new_run_path(&runs_dir.join(&s.name), started).with_extension("");
-    let log = PathBuf::from(format!("{}-diagnosis.mcap", log.display()));
+    let log = record::RunId::reserve(&runs_dir.join(&s.name), started, "-diagnosis.mcap")
+        .map_err(|e| format!("error: could not take a run id: {e}"))?;
     let mut body = serde_json::to_value(&d).map_err(|e| format!("error: {e}"))?;
     if let Some(o) = body.as_object_mut() {
         o.insert("study".into(), s.name.clone().into());
@@ -822,7 +824,8 @@ fn diagnose(
         ),
         ("/diagnosis".to_string(), body),
     ];
-    record::write_mcap(&log, &messages)
+    let log = log
+        .write_log(&messages)
         .map_err(|e| format!("error: could not write the diagnosis log: {e}"))?;
     println!("diagnosis log: {}", log.display());
     Ok(ExitCode::SUCCESS)

@@ -5,7 +5,8 @@
 //! `language` (parse) → `study` (check, expand into cases) → `geometry` →
 //! `mesh` → `fe` (solve) → `measure` → `claims`; `runner` keys, caches and
 //! schedules the stages, `record` writes every run to MCAP, `report` renders
-//! tables and files.
+//! tables and files; `shared_fs` is how every file in a shared cache or
+//! runs folder is written.
 
 pub mod claims;
 pub mod cli;
@@ -20,4 +21,5 @@ pub mod mesh;
 pub mod record;
 pub mod report;
 pub mod runner;
+pub mod shared_fs;
 pub mod study;

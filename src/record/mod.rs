@@ -13,10 +13,10 @@ pub mod foxglove;
 
 use crate::claims::ClaimOutcome;
 use crate::runner::{RunReport, Status};
+use crate::shared_fs;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 /// Channels whose messages must not differ between reruns.
@@ -46,6 +46,17 @@ pub enum RecordError {
         path: PathBuf,
         /// The message.
         message: String,
+    },
+    /// The log's name is taken by a run that has not written it (still
+    /// running, or killed).
+    #[error(
+        "{path} is not written yet: its run is still running or was killed (owner {owner}); `arthro cache gc` removes it once it is stale"
+    )]
+    NotWritten {
+        /// The file.
+        path: PathBuf,
+        /// The process that reserved it.
+        owner: String,
     },
     /// A message is not valid JSON.
     #[error("{path}: message on {topic} is not JSON: {message}")]
@@ -212,66 +223,54 @@ pub fn run_messages(
     m
 }
 
-/// Write messages to `path` as MCAP, atomically (temporary file, then rename).
+/// The messages as MCAP bytes (one JSON-schema channel per topic, log
+/// times the message counter).
+pub fn mcap_bytes(messages: &[(String, Value)]) -> Result<Vec<u8>, mcap::McapError> {
+    let mut w = mcap::Writer::new(std::io::Cursor::new(Vec::new()))?;
+    let mut channels: BTreeMap<String, u16> = BTreeMap::new();
+    for (seq, (topic, body)) in messages.iter().enumerate() {
+        let id = match channels.get(topic) {
+            Some(id) => *id,
+            None => {
+                let schema = schema_for(topic);
+                let title = schema["title"].as_str().unwrap_or("arthro").to_string();
+                let schema = serde_json::to_vec(&schema).expect("schema serialises");
+                let sid = w.add_schema(&title, "jsonschema", &schema)?;
+                let cid = w.add_channel(sid, topic, "json", &BTreeMap::new())?;
+                channels.insert(topic.clone(), cid);
+                cid
+            }
+        };
+        let data = serde_json::to_vec(body).expect("message serialises");
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: seq as u32,
+                log_time: seq as u64,
+                publish_time: seq as u64,
+            },
+            &data,
+        )?;
+    }
+    w.finish()?;
+    Ok(w.into_inner().into_inner())
+}
+
+/// Write messages to `path` as MCAP, atomically (temporary file, then
+/// rename; the file follows the umask).
 pub fn write_mcap(path: &Path, messages: &[(String, Value)]) -> Result<(), RecordError> {
-    let io = |source| RecordError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let mcap_err = |e: mcap::McapError| RecordError::Mcap {
+    let bytes = mcap_bytes(messages).map_err(|e| RecordError::Mcap {
         path: path.to_path_buf(),
         message: e.to_string(),
-    };
-    let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let tmp = tempfile::Builder::new()
-        .prefix(".partial-")
-        .suffix(".mcap")
-        .tempfile_in(dir)
-        .map_err(io)?;
-    {
-        let file = tmp.as_file().try_clone().map_err(io)?;
-        let mut w = mcap::Writer::new(BufWriter::new(file)).map_err(mcap_err)?;
-        let mut channels: BTreeMap<String, u16> = BTreeMap::new();
-        for (seq, (topic, body)) in messages.iter().enumerate() {
-            let id = match channels.get(topic) {
-                Some(id) => *id,
-                None => {
-                    let schema = serde_json::to_vec(&schema_for(topic)).expect("schema serialises");
-                    let title = schema_for(topic)["title"]
-                        .as_str()
-                        .unwrap_or("arthro")
-                        .to_string();
-                    let sid = w
-                        .add_schema(&title, "jsonschema", &schema)
-                        .map_err(mcap_err)?;
-                    let cid = w
-                        .add_channel(sid, topic, "json", &BTreeMap::new())
-                        .map_err(mcap_err)?;
-                    channels.insert(topic.clone(), cid);
-                    cid
-                }
-            };
-            let data = serde_json::to_vec(body).expect("message serialises");
-            w.write_to_known_channel(
-                &mcap::records::MessageHeader {
-                    channel_id: id,
-                    sequence: seq as u32,
-                    log_time: seq as u64,
-                    publish_time: seq as u64,
-                },
-                &data,
-            )
-            .map_err(mcap_err)?;
-        }
-        w.finish().map_err(mcap_err)?;
-        let mut inner = w.into_inner();
-        inner.flush().map_err(io)?;
-    }
-    tmp.as_file().sync_all().map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    })?;
+    shared_fs::write_atomic(path, &bytes).map_err(|source| RecordError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
+
+/// The first line of a reserved log that is not written yet.
+const RESERVED: &str = "arthro run in progress, not an MCAP log yet";
 
 /// Read every message of an MCAP run log.
 pub fn read_mcap(path: &Path) -> Result<Vec<LoggedMessage>, RecordError> {
@@ -279,6 +278,12 @@ pub fn read_mcap(path: &Path) -> Result<Vec<LoggedMessage>, RecordError> {
         path: path.to_path_buf(),
         source,
     })?;
+    if let Some(owner) = reserved_by(&bytes) {
+        return Err(RecordError::NotWritten {
+            path: path.to_path_buf(),
+            owner,
+        });
+    }
     let stream = mcap::MessageStream::new(&bytes).map_err(|e| RecordError::Mcap {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -303,16 +308,144 @@ pub fn read_mcap(path: &Path) -> Result<Vec<LoggedMessage>, RecordError> {
     Ok(out)
 }
 
-/// A file name for a new run: UTC time stamp, unique in `dir`.
-pub fn new_run_path(dir: &Path, now_unix: f64) -> PathBuf {
-    let stamp = utc_stamp(now_unix as i64);
-    let mut path = dir.join(format!("{stamp}.mcap"));
-    let mut n = 2;
-    while path.exists() {
-        path = dir.join(format!("{stamp}-{n}.mcap"));
-        n += 1;
+/// The owner named by a reservation's marker, if `bytes` are one.
+pub fn reserved_by(bytes: &[u8]) -> Option<String> {
+    let text = std::str::from_utf8(bytes).ok()?;
+    let rest = text.strip_prefix(RESERVED)?;
+    Some(
+        rest.lines()
+            .find_map(|l| l.strip_prefix("owner "))
+            .unwrap_or("?")
+            .to_string(),
+    )
+}
+
+/// A run's id, taken: the log's name `<dir>/<stamp>.mcap` (or
+/// `<stamp>-2.mcap`, ...) exists, created with create-new, and holds a
+/// marker naming this process until the log replaces it. The run's other
+/// files are named after it, `<id>-<name>` ([`RunId::output`]), so no two
+/// runs, however many start in one second, share a file.
+///
+/// The heartbeat keeps the marker fresh while the run writes its outputs;
+/// dropping an id whose log was not written removes the marker and the
+/// run's outputs. A killed run leaves its marker, which `arthro cache gc`
+/// removes with the outputs once it is stale.
+pub struct RunId {
+    log: PathBuf,
+    written: bool,
+    _beat: shared_fs::Beating,
+}
+
+impl RunId {
+    /// Take the first free id for a run started at `now_unix` in `dir`;
+    /// `suffix` ends the log's name (`.mcap`, or `-diagnosis.mcap`).
+    pub fn reserve(dir: &Path, now_unix: f64, suffix: &str) -> Result<RunId, RecordError> {
+        let marker = format!("{RESERVED}\nowner {}\n", shared_fs::Owner::me().id());
+        let stamp = utc_stamp(now_unix as i64);
+        let log = shared_fs::reserve(dir, &stamp, suffix, marker.as_bytes()).map_err(|source| {
+            RecordError::Io {
+                path: dir.to_path_buf(),
+                source,
+            }
+        })?;
+        Ok(RunId {
+            _beat: shared_fs::heartbeat().keep(&log),
+            log,
+            written: false,
+        })
     }
-    path
+
+    /// The log's path.
+    pub fn log(&self) -> &Path {
+        &self.log
+    }
+
+    /// The path of the run's output `<id>-<name>` (`name` starts with a
+    /// letter, so it is never another run's id).
+    pub fn output(&self, name: &str) -> PathBuf {
+        let file = self
+            .log
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let id = split_run_name(&file).map_or(file.as_str(), |(id, _)| id);
+        self.log.with_file_name(format!("{id}-{name}"))
+    }
+
+    /// Write the log over the marker; the id is the run's for good.
+    pub fn write_log(mut self, messages: &[(String, Value)]) -> Result<PathBuf, RecordError> {
+        write_mcap(&self.log, messages)?;
+        self.written = true;
+        Ok(self.log.clone())
+    }
+}
+
+impl Drop for RunId {
+    fn drop(&mut self) {
+        if self.written {
+            return;
+        }
+        let Some(dir) = self.log.parent() else {
+            return;
+        };
+        let Some((id, _)) = self
+            .log
+            .file_name()
+            .and_then(|f| f.to_str())
+            .and_then(split_run_name)
+        else {
+            return;
+        };
+        if let Ok(rd) = std::fs::read_dir(dir) {
+            for e in rd.filter_map(Result::ok) {
+                let name = e.file_name().to_string_lossy().into_owned();
+                if output_of(&name) == Some(id) {
+                    let p = e.path();
+                    let _ = if p.is_dir() {
+                        std::fs::remove_dir_all(&p)
+                    } else {
+                        std::fs::remove_file(&p)
+                    };
+                }
+            }
+        }
+        if std::fs::read(&self.log).is_ok_and(|b| reserved_by(&b).is_some()) {
+            let _ = std::fs::remove_file(&self.log);
+        }
+    }
+}
+
+/// Split a file name of a runs folder into the run id
+/// (`YYYYMMDDTHHMMSSZ` or `YYYYMMDDTHHMMSSZ-N`) and the rest (`.mcap`,
+/// `-peak.png`, `-diagnosis.mcap`, ...); `None` for other names.
+pub fn split_run_name(name: &str) -> Option<(&str, &str)> {
+    let b = name.as_bytes();
+    let stamp_ok = b.len() >= 16
+        && b[..8].iter().all(u8::is_ascii_digit)
+        && b[8] == b'T'
+        && b[9..15].iter().all(u8::is_ascii_digit)
+        && b[15] == b'Z';
+    if !stamp_ok {
+        return None;
+    }
+    let mut end = 16;
+    if b.get(16) == Some(&b'-') {
+        let digits = b[17..].iter().take_while(|c| c.is_ascii_digit()).count();
+        if digits > 0 && matches!(b.get(17 + digits), None | Some(b'.') | Some(b'-')) {
+            end = 17 + digits;
+        }
+    }
+    let rest = &name[end..];
+    (rest.is_empty() || rest.starts_with('.') || rest.starts_with('-'))
+        .then_some((&name[..end], rest))
+}
+
+/// The run id whose output `name` is (`<id>-<letter>...`, not itself a
+/// log), if it is one.
+pub fn output_of(name: &str) -> Option<&str> {
+    let (id, rest) = split_run_name(name)?;
+    let first = rest.strip_prefix('-')?.chars().next()?;
+    (first.is_alphabetic() && !name.ends_with(".mcap")).then_some(id)
 }
 
 /// `YYYYMMDDTHHMMSSZ` for a Unix time.
@@ -362,6 +495,56 @@ mod tests {
     fn utc_stamps() {
         assert_eq!(utc_stamp(0), "19700101T000000Z");
         assert_eq!(utc_stamp(1_797_071_400), "20261212T103000Z");
+    }
+
+    #[test]
+    fn run_names_split_into_id_and_rest() {
+        let id = "20261221T134509Z";
+        assert_eq!(split_run_name("20261221T134509Z.mcap"), Some((id, ".mcap")));
+        assert_eq!(
+            split_run_name("20261221T134509Z-12-peak.png"),
+            Some(("20261221T134509Z-12", "-peak.png"))
+        );
+        assert_eq!(output_of("20261221T134509Z-peak.png"), Some(id));
+        assert_eq!(output_of("20261221T134509Z-pressure"), Some(id));
+        assert_eq!(output_of("20261221T134509Z-diagnosis.mcap"), None);
+        assert_eq!(output_of("20261221T134509Z-2.mcap"), None);
+        assert_eq!(
+            output_of("20261221T134509Z-2-peak.png"),
+            Some("20261221T134509Z-2")
+        );
+        assert_eq!(split_run_name("notes.txt"), None);
+        assert_eq!(split_run_name("20261221T134509Zx"), None);
+    }
+
+    #[test]
+    fn a_run_id_is_taken_once_and_an_unwritten_one_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = RunId::reserve(dir.path(), 1_797_071_400.0, ".mcap").unwrap();
+        let b = RunId::reserve(dir.path(), 1_797_071_400.0, ".mcap").unwrap();
+        assert_eq!(a.log(), dir.path().join("20261212T103000Z.mcap"));
+        assert_eq!(b.log(), dir.path().join("20261212T103000Z-2.mcap"));
+        assert_eq!(
+            b.output("peak.png"),
+            dir.path().join("20261212T103000Z-2-peak.png")
+        );
+        // a reserved log says so when read
+        let err = read_mcap(a.log()).unwrap_err().to_string();
+        assert!(err.contains("is not written yet"), "{err}");
+        std::fs::write(a.output("peak.png"), b"png").unwrap();
+        std::fs::write(b.output("peak.png"), b"png").unwrap();
+        let log = b.write_log(&[("/claims".into(), json!({}))]).unwrap();
+        drop(a);
+        let mut names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert_eq!(
+            names,
+            ["20261212T103000Z-2-peak.png", "20261212T103000Z-2.mcap"]
+        );
+        assert_eq!(read_mcap(&log).unwrap().len(), 1);
     }
 
     #[test]

@@ -15,7 +15,6 @@
 //! patch stays visible.
 
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// DejaVu Sans (Bitstream Vera licence, see `assets/fonts/LICENSE`).
@@ -612,35 +611,13 @@ fn tick_label(v: f64, decimals: usize) -> String {
 
 // ---------------------------------------------------------------- writing
 
-/// Write `bytes` to `path` atomically: a temporary file in the same
-/// directory, synced, then renamed over the target.
+/// Write `bytes` to `path` atomically ([`crate::shared_fs::write_atomic`];
+/// the file follows the umask).
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FigureError> {
-    let io = |source| FigureError::Io {
+    crate::shared_fs::write_atomic(path, bytes).map_err(|source| FigureError::Io {
         path: path.to_path_buf(),
         source,
-    };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".partial-")
-        .suffix(".png")
-        .tempfile_in(dir)
-        .map_err(io)?;
-    tmp.write_all(bytes).map_err(io)?;
-    // Temporary files are private (0600); a figure is for sharing.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        tmp.as_file()
-            .set_permissions(std::fs::Permissions::from_mode(0o644))
-            .map_err(io)?;
-    }
-    tmp.as_file().sync_all().map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    })
 }
 
 /// Horizontal centre of a title `title_w` pixels wide on a picture

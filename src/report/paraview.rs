@@ -24,33 +24,13 @@ use crate::mesh::vtu::{self, Surface};
 use crate::report::hip::HipPressureField;
 use crate::report::knee::KneeCase;
 use rayon::prelude::*;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Write `bytes` to `path` atomically: a temporary file in the same folder,
-/// synced, readable by others (0644 on Unix), then renamed over `path`.
+/// Write `bytes` to `path` atomically ([`crate::shared_fs::write_atomic`]:
+/// a temporary file in the same folder, synced, renamed over `path`; the
+/// file follows the umask).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    let io = |e: std::io::Error| format!("{}: {e}", path.display());
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".partial-")
-        .tempfile_in(dir)
-        .map_err(io)?;
-    tmp.write_all(bytes).map_err(io)?;
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        tmp.as_file()
-            .set_permissions(std::fs::Permissions::from_mode(0o644))
-            .map_err(io)?;
-    }
-    tmp.as_file().sync_all().map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    crate::shared_fs::write_atomic(path, bytes).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// A file name for case `index` named `case`: the index (keeps names

@@ -12,7 +12,6 @@
 use super::key::Key;
 use serde::{Deserialize, Serialize};
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 16] = b"arthro-cache-v1\n";
@@ -131,18 +130,8 @@ impl Cache {
         };
         fs::create_dir_all(&dir).map_err(io(&dir))?;
         let bytes = encode(entry);
-        let mut tmp = tempfile::Builder::new()
-            .prefix(".partial-")
-            .suffix(".tmp")
-            .tempfile_in(&dir)
-            .map_err(io(&dir))?;
-        tmp.write_all(&bytes).map_err(io(tmp.path()))?;
-        tmp.as_file().sync_data().map_err(io(tmp.path()))?;
         let dest = self.path(&entry.meta.stage, &entry.key);
-        tmp.persist(&dest).map_err(|e| CacheError::Io {
-            path: dest.clone(),
-            source: e.error,
-        })?;
+        crate::shared_fs::write_atomic(&dest, &bytes).map_err(io(&dest))?;
         Ok(())
     }
 
