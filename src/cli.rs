@@ -7,7 +7,11 @@ use crate::language::diagnostic::render_all;
 use crate::measure;
 use crate::record::{self, RunContext};
 use crate::report;
-use crate::runner::{self, RunOptions, cache::Cache, stages::StandardPipeline};
+use crate::runner::{
+    self, RunOptions,
+    cache::{Cache, FileKind},
+    stages::StandardPipeline,
+};
 use crate::study::{self, Study};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -167,8 +171,14 @@ impl RunArgs {
 pub enum CacheAction {
     /// List entries by stage with sizes.
     Ls,
-    /// Remove corrupt entries, partial files and entries made by other code versions.
-    Gc,
+    /// Remove corrupt entries, entries made by other code versions, and
+    /// what runs that died left: claims, partial files, unfinished logs
+    /// and their outputs in the runs folder.
+    Gc {
+        /// The runs folder to clean too.
+        #[arg(long, default_value = "runs")]
+        runs_dir: PathBuf,
+    },
     /// Remove the whole cache.
     Clear,
 }
@@ -688,10 +698,18 @@ fn cache(action: CacheAction, dir: &Path) -> Result<ExitCode, String> {
         CacheAction::Ls => {
             let list = cache.list().map_err(|e| format!("error: {e}"))?;
             let mut by_stage: std::collections::BTreeMap<&str, (usize, u64)> = Default::default();
+            let (mut claims, mut partial) = (0, 0);
             for l in &list {
-                let e = by_stage.entry(l.stage.as_str()).or_default();
-                e.0 += 1;
-                e.1 += l.bytes;
+                match l.kind {
+                    FileKind::Entry(_) => {
+                        let e = by_stage.entry(l.stage.as_str()).or_default();
+                        e.0 += 1;
+                        e.1 += l.bytes;
+                    }
+                    FileKind::Claim => claims += 1,
+                    FileKind::Partial => partial += 1,
+                    FileKind::Other => {}
+                }
             }
             println!("cache {}", dir.display());
             for (stage, (n, bytes)) in &by_stage {
@@ -703,30 +721,31 @@ fn cache(action: CacheAction, dir: &Path) -> Result<ExitCode, String> {
             if by_stage.is_empty() {
                 println!("  (empty)");
             }
-        }
-        CacheAction::Gc => {
-            let current = runner::stages::salts();
-            let mut removed = 0;
-            for l in cache.list().map_err(|e| format!("error: {e}"))? {
-                let reason = match cache.verify(&l) {
-                    Err(r) => Some(r),
-                    Ok(e)
-                        if !current
-                            .get(e.meta.stage.as_str())
-                            .is_some_and(|s| s.contains(&e.meta.salt)) =>
-                    {
-                        Some("made by another code version".to_string())
-                    }
-                    Ok(_) => None,
-                };
-                if let Some(r) = reason {
-                    println!("removing {}: {r}", l.path.display());
-                    std::fs::remove_file(&l.path)
-                        .map_err(|e| format!("error: {}: {e}", l.path.display()))?;
-                    removed += 1;
-                }
+            if claims + partial > 0 {
+                println!("  {claims} stages being computed, {partial} files being written");
             }
-            println!("gc: removed {removed} entries");
+        }
+        CacheAction::Gc { runs_dir } => {
+            let current = runner::stages::salts();
+            let removed = cache
+                .gc(&|stage, salt| {
+                    current
+                        .get(stage)
+                        .is_some_and(|s| s.iter().any(|x| x == salt))
+                })
+                .map_err(|e| format!("error: {e}"))?;
+            for r in &removed {
+                println!("removing {}: {}", r.path.display(), r.reason);
+            }
+            let runs = record::gc_runs(&runs_dir).map_err(|e| format!("error: {e}"))?;
+            for (path, reason) in &runs {
+                println!("removing {}: {reason}", path.display());
+            }
+            println!(
+                "gc: removed {} cache files, {} files of unfinished runs",
+                removed.len(),
+                runs.len()
+            );
         }
         CacheAction::Clear => {
             cache.clear().map_err(|e| format!("error: {e}"))?;

@@ -341,6 +341,130 @@ impl Drop for Beating {
     }
 }
 
+/// The outcome of [`claim`].
+#[derive(Debug)]
+pub enum Claimed {
+    /// This process holds the claim until the guard is dropped.
+    Mine(Claim),
+    /// A live process holds it (its owner id, `?` when not yet written).
+    Held(String),
+}
+
+/// A claim on a piece of work, held by this process: a file
+/// `<name>.claim` whose text names the owner, kept fresh by the
+/// heartbeat, removed when dropped.
+#[derive(Debug)]
+pub struct Claim {
+    path: PathBuf,
+    _beat: Beating,
+}
+
+impl std::fmt::Debug for Beating {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Beating").field("path", &self.path).finish()
+    }
+}
+
+fn claim_text(owner: &Owner) -> String {
+    format!("owner {}\n", owner.id())
+}
+
+/// The owner id written in a claim or reservation text (`owner <id>`).
+pub fn owner_in(text: &str) -> Option<&str> {
+    text.lines().find_map(|l| l.strip_prefix("owner "))
+}
+
+/// Claim the work at `path` (a `.claim` file): create it new, or, when
+/// it exists but is stale (its owner died on this host, or it has not
+/// been touched for [`stale_after`] by the folder's clock), take it over.
+///
+/// A stale claim is taken over by renaming it to a private temporary
+/// name (of several takers exactly one rename succeeds) and checking
+/// that the renamed file is the one judged stale; a fresh claim moved by
+/// mistake is linked back. Claims only save duplicate work: entries are
+/// written whole by rename, so two processes computing one stage at once
+/// still store one correct entry.
+pub fn claim(path: &Path) -> io::Result<Claimed> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    fs::create_dir_all(dir)?;
+    let me = Owner::me();
+    let mut last_owner = String::from("?");
+    for _ in 0..8 {
+        if create_new(path, claim_text(me).as_bytes())? {
+            return Ok(Claimed::Mine(Claim {
+                path: path.to_path_buf(),
+                _beat: heartbeat().keep(path),
+            }));
+        }
+        let text = match fs::read_to_string(path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => continue,
+            Err(e) => return Err(e),
+        };
+        let owner_id = owner_in(&text).unwrap_or("?").to_string();
+        let owner = Owner::parse(&owner_id);
+        let Some(age) = untouched_for(path, folder_now(dir)?) else {
+            continue;
+        };
+        if owner.as_ref() == Some(me) || !is_stale(owner.as_ref(), age) {
+            return Ok(Claimed::Held(owner_id));
+        }
+        let aside = partial_path(dir, ".claim");
+        match fs::rename(path, &aside) {
+            Ok(()) => {}
+            Err(e) if e.kind() == io::ErrorKind::NotFound => continue,
+            Err(e) => return Err(e),
+        }
+        let moved = fs::read_to_string(&aside).unwrap_or_default();
+        if moved != text {
+            // another taker's fresh claim: give it back if the name is free
+            let _ = fs::hard_link(&aside, path);
+            let _ = fs::remove_file(&aside);
+            last_owner = owner_in(&moved).unwrap_or("?").to_string();
+            continue;
+        }
+        let _ = fs::remove_file(&aside);
+    }
+    Ok(Claimed::Held(last_owner))
+}
+
+impl Claim {
+    /// The claim file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for Claim {
+    fn drop(&mut self) {
+        // remove it only while it is still ours
+        let mine = claim_text(Owner::me());
+        if fs::read_to_string(&self.path).is_ok_and(|t| t == mine) {
+            let _ = fs::remove_file(&self.path);
+        }
+    }
+}
+
+/// Whether a file of a shared folder left by another process is
+/// abandoned: a partial file or claim whose owner is dead or that has not
+/// been touched for [`stale_after`] (by the folder clock `now`). `text`
+/// is the file's content for claims and reservations (owner inside), or
+/// `None` for partial files (owner in the name).
+pub fn abandoned(path: &Path, text: Option<&str>, now: SystemTime) -> bool {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let owner = match text {
+        Some(t) => owner_in(t).and_then(Owner::parse),
+        None => partial_owner(&name),
+    };
+    if owner.as_ref() == Some(Owner::me()) {
+        return false;
+    }
+    untouched_for(path, now).is_some_and(|age| is_stale(owner.as_ref(), age))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -403,6 +527,93 @@ mod tests {
         File::create(&plain).unwrap();
         let mode = |p: &Path| fs::metadata(p).unwrap().permissions().mode() & 0o777;
         assert_eq!(mode(&path), mode(&plain));
+    }
+
+    #[test]
+    fn a_claim_is_held_once_released_on_drop_and_a_dead_ones_taken_over() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("k.claim");
+        let Claimed::Mine(c) = claim(&path).unwrap() else {
+            panic!("a free claim is taken")
+        };
+        assert!(
+            fs::read_to_string(c.path())
+                .unwrap()
+                .contains(&Owner::me().id())
+        );
+        // this process asking again finds it held (by itself)
+        assert!(matches!(claim(&path).unwrap(), Claimed::Held(o) if o == Owner::me().id()));
+        drop(c);
+        assert!(!path.exists());
+        // a live owner elsewhere, freshly touched: held
+        let far = Owner {
+            host: "elsewhere".into(),
+            pid: 7,
+            nonce: "ab".into(),
+        };
+        fs::write(&path, claim_text(&far)).unwrap();
+        assert!(matches!(claim(&path).unwrap(), Claimed::Held(o) if o == far.id()));
+        assert!(!abandoned(
+            &path,
+            Some(&claim_text(&far)),
+            folder_now(dir.path()).unwrap()
+        ));
+        // ... untouched for longer than the stale time: taken over
+        let old = SystemTime::now() - stale_after() - Duration::from_secs(5);
+        File::options()
+            .append(true)
+            .open(&path)
+            .unwrap()
+            .set_modified(old)
+            .unwrap();
+        assert!(abandoned(
+            &path,
+            Some(&claim_text(&far)),
+            folder_now(dir.path()).unwrap()
+        ));
+        let Claimed::Mine(c) = claim(&path).unwrap() else {
+            panic!("a stale claim is taken over")
+        };
+        drop(c);
+        // a dead process of this host: taken over at once
+        if Path::new("/proc/self").exists() {
+            let mut child = std::process::Command::new("true").spawn().unwrap();
+            let pid = child.id();
+            child.wait().unwrap();
+            let dead = Owner {
+                pid,
+                nonce: "cd".into(),
+                ..Owner::me().clone()
+            };
+            fs::write(&path, claim_text(&dead)).unwrap();
+            assert!(matches!(claim(&path).unwrap(), Claimed::Mine(_)));
+        }
+        // no temporary file is left
+        let names: Vec<_> = fs::read_dir(dir.path()).unwrap().collect();
+        assert!(names.is_empty(), "{names:?}");
+    }
+
+    #[test]
+    fn concurrent_claimers_get_one_claim() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("k.claim");
+        let mine = std::sync::atomic::AtomicUsize::new(0);
+        let barrier = std::sync::Barrier::new(8);
+        std::thread::scope(|s| {
+            for _ in 0..8 {
+                s.spawn(|| {
+                    barrier.wait();
+                    if let Claimed::Mine(c) = claim(&path).unwrap() {
+                        mine.fetch_add(1, Ordering::SeqCst);
+                        barrier.wait();
+                        drop(c);
+                    } else {
+                        barrier.wait();
+                    }
+                });
+            }
+        });
+        assert_eq!(mine.into_inner(), 1);
     }
 
     #[test]

@@ -183,9 +183,18 @@ fn run_show_export_and_cache_commands() {
     let (ok, out, _) = arthro(dir.path(), &["cache", "ls"]);
     assert!(ok);
     assert!(out.contains("geometry") && out.contains("mesh"), "{out}");
-    // A stray partial file and a damaged entry are removed by gc.
+    // A stray partial file nobody has touched for longer than the stale
+    // time and a damaged entry are removed by gc.
     let mesh_dir = dir.path().join(".arthro/cache/mesh");
-    std::fs::write(mesh_dir.join(".partial-x.tmp"), b"half").unwrap();
+    let partial = mesh_dir.join(".partial-x.tmp");
+    std::fs::write(&partial, b"half").unwrap();
+    let old = std::time::SystemTime::now() - std::time::Duration::from_secs(3600);
+    std::fs::File::options()
+        .append(true)
+        .open(&partial)
+        .unwrap()
+        .set_modified(old)
+        .unwrap();
     let entry = std::fs::read_dir(&mesh_dir)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -194,7 +203,7 @@ fn run_show_export_and_cache_commands() {
     std::fs::write(&entry, b"garbage").unwrap();
     let (ok, out, _) = arthro(dir.path(), &["cache", "gc"]);
     assert!(ok);
-    assert!(out.contains("removed 2 entries"), "{out}");
+    assert!(out.contains("removed 2 cache files"), "{out}");
     let (ok, _, _) = arthro(dir.path(), &["cache", "clear"]);
     assert!(ok);
     assert!(!dir.path().join(".arthro/cache").exists());

@@ -415,6 +415,79 @@ impl Drop for RunId {
     }
 }
 
+/// Remove from a runs folder (`<runs>/<study>/...`) what runs that never
+/// finished left: a log name still holding its marker whose run died
+/// (see [`shared_fs::abandoned`]), with that run's outputs, and abandoned
+/// temporary files. Finished logs and the files of live runs stay.
+pub fn gc_runs(runs: &Path) -> Result<Vec<(PathBuf, String)>, RecordError> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| RecordError::Io { path, source }
+    };
+    let mut removed = Vec::new();
+    let mut folders = vec![runs.to_path_buf()];
+    match std::fs::read_dir(runs) {
+        Ok(rd) => folders.extend(rd.filter_map(Result::ok).map(|e| e.path()).filter(|p| {
+            p.is_dir() && output_of(&p.file_name().unwrap_or_default().to_string_lossy()).is_none()
+        })),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(removed),
+        Err(e) => return Err(io(runs)(e)),
+    }
+    for folder in folders {
+        let mut names: Vec<String> = std::fs::read_dir(&folder)
+            .map_err(io(&folder))?
+            .filter_map(Result::ok)
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        let now = shared_fs::folder_now(&folder).map_err(io(&folder))?;
+        let mut dead_ids = Vec::new();
+        for name in &names {
+            let path = folder.join(name);
+            if name.starts_with(shared_fs::PARTIAL_PREFIX) {
+                if shared_fs::abandoned(&path, None, now) {
+                    removed.push((path, "partial file of a run that died".to_string()));
+                }
+                continue;
+            }
+            if !name.ends_with(".mcap") {
+                continue;
+            }
+            let Some(owner) = std::fs::read(&path).ok().and_then(|b| reserved_by(&b)) else {
+                continue;
+            };
+            let text = format!("owner {owner}\n");
+            if shared_fs::abandoned(&path, Some(&text), now) {
+                removed.push((path, format!("log of a run that never finished ({owner})")));
+                if let Some((id, ".mcap")) = split_run_name(name) {
+                    dead_ids.push(id.to_string());
+                }
+            }
+        }
+        for name in &names {
+            if output_of(name).is_some_and(|id| dead_ids.iter().any(|d| d == id)) {
+                removed.push((
+                    folder.join(name),
+                    "output of a run that never finished".to_string(),
+                ));
+            }
+        }
+    }
+    for (path, _) in &removed {
+        let gone = if path.is_dir() {
+            std::fs::remove_dir_all(path)
+        } else {
+            std::fs::remove_file(path)
+        };
+        match gone {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(io(path)(e)),
+        }
+    }
+    Ok(removed)
+}
+
 /// Split a file name of a runs folder into the run id
 /// (`YYYYMMDDTHHMMSSZ` or `YYYYMMDDTHHMMSSZ-N`) and the rest (`.mcap`,
 /// `-peak.png`, `-diagnosis.mcap`, ...); `None` for other names.

@@ -6,6 +6,13 @@
 //! before it and repeats its own key; an entry that fails either check is
 //! reported as corrupt, and the runner recomputes it.
 //!
+//! A stage being computed is *claimed* by `<root>/<stage>/<key>.claim`
+//! ([`Cache::claim`], [`crate::shared_fs::claim`]): other runs on the same
+//! cache, on this machine or another one sharing the folder, wait for it
+//! and read the entry instead of computing it again; the claim of a
+//! killed run is taken over once it is stale. [`Cache::gc`] removes what
+//! killed runs leave: stale claims and temporary files.
+//!
 //! Layout: magic (16 bytes) ‖ key (32) ‖ meta length (u64 LE) ‖ meta JSON ‖
 //! payload length (u64 LE) ‖ payload ‖ blake3 of all the above (32).
 
@@ -78,17 +85,39 @@ pub struct Cache {
     root: PathBuf,
 }
 
-/// One entry as listed by `arthro cache ls`.
+/// What a file of the store is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FileKind {
+    /// `<key>.entry`.
+    Entry(Key),
+    /// A claim on a stage being computed, `<key>.claim`.
+    Claim,
+    /// A temporary file being written (or left by a killed run).
+    Partial,
+    /// Anything else.
+    Other,
+}
+
+/// One file as listed by `arthro cache ls`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Listed {
     /// Stage folder.
     pub stage: String,
-    /// Key, if the file name is one.
-    pub key: Option<Key>,
+    /// What the file is.
+    pub kind: FileKind,
     /// File size.
     pub bytes: u64,
     /// The file.
     pub path: PathBuf,
+}
+
+/// A file `gc` removed, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Removed {
+    /// The file.
+    pub path: PathBuf,
+    /// Why it went.
+    pub reason: String,
 }
 
 impl Cache {
@@ -155,11 +184,23 @@ impl Cache {
             for f in files.filter_map(Result::ok) {
                 let path = f.path();
                 let name = f.file_name().to_string_lossy().to_string();
-                let key = name.strip_suffix(".entry").and_then(Key::from_hex);
+                let kind = if name.starts_with(crate::shared_fs::PARTIAL_PREFIX) {
+                    FileKind::Partial
+                } else if let Some(key) = name.strip_suffix(".entry").and_then(Key::from_hex) {
+                    FileKind::Entry(key)
+                } else if name
+                    .strip_suffix(".claim")
+                    .and_then(Key::from_hex)
+                    .is_some()
+                {
+                    FileKind::Claim
+                } else {
+                    FileKind::Other
+                };
                 let bytes = f.metadata().map(|m| m.len()).unwrap_or(0);
                 out.push(Listed {
                     stage: stage.file_name().to_string_lossy().to_string(),
-                    key,
+                    kind,
                     bytes,
                     path,
                 });
@@ -169,16 +210,71 @@ impl Cache {
         Ok(out)
     }
 
-    /// Read and verify a listed file (for `gc`).
-    pub fn verify(&self, listed: &Listed) -> Result<Entry, String> {
-        let Some(key) = listed.key else {
-            return Err("not a cache entry".into());
+    /// Claim the computation of a stage's entry (see [`crate::shared_fs::claim`]).
+    pub fn claim(&self, stage: &str, key: &Key) -> Result<crate::shared_fs::Claimed, CacheError> {
+        let path = self.root.join(stage).join(format!("{}.claim", key.hex()));
+        crate::shared_fs::claim(&path).map_err(|source| CacheError::Io { path, source })
+    }
+
+    /// Remove what no run will use: entries that fail verification or
+    /// whose code-version salt `current(stage, salt)` rejects, and claims,
+    /// temporary and unknown files left by runs that died (see
+    /// [`crate::shared_fs::abandoned`]). Files of live runs stay.
+    pub fn gc(&self, current: &dyn Fn(&str, &str) -> bool) -> Result<Vec<Removed>, CacheError> {
+        let mut removed = Vec::new();
+        let list = self.list()?;
+        let now = if list.is_empty() {
+            std::time::SystemTime::now()
+        } else {
+            crate::shared_fs::folder_now(&self.root).map_err(|source| CacheError::Io {
+                path: self.root.clone(),
+                source,
+            })?
         };
-        match self.get(&listed.stage, &key) {
-            Lookup::Hit(e) => Ok(e),
-            Lookup::Miss => Err("vanished".into()),
-            Lookup::Corrupt(r) => Err(r),
+        for l in list {
+            let reason = match l.kind {
+                FileKind::Entry(key) => match self.get(&l.stage, &key) {
+                    Lookup::Hit(e) if current(&e.meta.stage, &e.meta.salt) => None,
+                    Lookup::Hit(_) => Some("made by another code version".to_string()),
+                    Lookup::Miss => None,
+                    Lookup::Corrupt(r) => Some(r),
+                },
+                FileKind::Claim => {
+                    let text = fs::read_to_string(&l.path).unwrap_or_default();
+                    crate::shared_fs::abandoned(&l.path, Some(&text), now).then(|| {
+                        format!(
+                            "claim of a run that died ({})",
+                            crate::shared_fs::owner_in(&text).unwrap_or("owner unknown")
+                        )
+                    })
+                }
+                FileKind::Partial | FileKind::Other => {
+                    crate::shared_fs::abandoned(&l.path, None, now).then(|| {
+                        if l.kind == FileKind::Partial {
+                            "partial file of a run that died".to_string()
+                        } else {
+                            "not a cache file".to_string()
+                        }
+                    })
+                }
+            };
+            if let Some(reason) = reason {
+                match fs::remove_file(&l.path) {
+                    Ok(()) => removed.push(Removed {
+                        path: l.path,
+                        reason,
+                    }),
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                    Err(source) => {
+                        return Err(CacheError::Io {
+                            path: l.path,
+                            source,
+                        });
+                    }
+                }
+            }
         }
+        Ok(removed)
     }
 
     /// Remove the whole store.
@@ -288,6 +384,13 @@ mod tests {
         fs::copy(&path, cache.path("geometry", &other)).unwrap();
         assert!(matches!(cache.get("geometry", &other), Lookup::Corrupt(_)));
         assert_eq!(cache.list().unwrap().len(), 2);
+        // gc: the copy under the wrong key goes, the good entry stays
+        let removed = cache.gc(&|_, _| true).unwrap();
+        assert_eq!(removed.len(), 1, "{removed:?}");
+        assert!(removed[0].reason.contains("wrong key"), "{removed:?}");
+        let removed = cache.gc(&|_, salt| salt != "s").unwrap();
+        assert_eq!(removed[0].reason, "made by another code version");
+        cache.put(&e).unwrap();
         cache.clear().unwrap();
         assert!(cache.list().unwrap().is_empty());
     }

@@ -494,16 +494,37 @@ pub fn run(
             bar: &bar,
             log: log.as_ref(),
         };
-        let results: Vec<(Key, Done)> = pool.install(|| {
+        // First every stage no other run is computing; then those claimed
+        // by another run, waiting for its entry (or taking over its claim
+        // if it dies).
+        let first: Vec<(Key, Option<Done>)> = pool.install(|| {
             todo.par_iter()
                 .map(|(key, node)| {
-                    let d = run_node(key, node, &ctx);
-                    bar.inc(1);
+                    let d = run_node(key, node, &ctx, Wait::No);
+                    if d.is_some() {
+                        bar.inc(1);
+                    }
                     (**key, d)
                 })
                 .collect()
         });
-        done.extend(results);
+        let held: Vec<(&Key, &Node)> = todo
+            .iter()
+            .zip(&first)
+            .filter(|(_, (_, d))| d.is_none())
+            .map(|(t, _)| *t)
+            .collect();
+        let waited: Vec<(Key, Done)> = pool.install(|| {
+            held.par_iter()
+                .filter_map(|(key, node)| {
+                    let d = run_node(key, node, &ctx, Wait::Yes)?;
+                    bar.inc(1);
+                    Some((**key, d))
+                })
+                .collect()
+        });
+        done.extend(first.into_iter().filter_map(|(k, d)| Some((k, d?))));
+        done.extend(waited);
         // A geometry is only needed by the mesh level; meshes and solves
         // are kept for the reports (`RunReport::product`), so that these
         // read nothing from the cache again.
@@ -598,7 +619,21 @@ struct NodeContext<'a> {
     log: Option<&'a PlainLog>,
 }
 
-fn run_node(key: &Key, node: &Node, ctx: &NodeContext<'_>) -> Done {
+/// Whether a stage claimed by another run is waited for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Wait {
+    /// No: [`run_node`] returns `None` for it.
+    No,
+    /// Yes, until its entry is stored or its claim is taken over.
+    Yes,
+}
+
+/// How often a stage claimed by another run is looked at again: from
+/// [`POLL_FIRST`] up, growing by half each time, to [`POLL_MAX`].
+const POLL_FIRST: std::time::Duration = std::time::Duration::from_millis(50);
+const POLL_MAX: std::time::Duration = std::time::Duration::from_secs(2);
+
+fn run_node(key: &Key, node: &Node, ctx: &NodeContext<'_>, wait: Wait) -> Option<Done> {
     let t0 = Instant::now();
     let stage = node.planned.stage.name();
     let who = if node.shared_by == 0 {
@@ -606,7 +641,7 @@ fn run_node(key: &Key, node: &Node, ctx: &NodeContext<'_>) -> Done {
     } else {
         format!("{} {stage} (+{} cases)", node.label, node.shared_by)
     };
-    let d = run_node_inner(key, node, ctx, &who, t0);
+    let d = run_node_inner(key, node, ctx, &who, t0, wait)?;
     if let Some(log) = ctx.log {
         let n = 1 + log.ended.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let of = format!("{n} of {} stages done", log.stages);
@@ -621,7 +656,7 @@ fn run_node(key: &Key, node: &Node, ctx: &NodeContext<'_>) -> Done {
             _ => {}
         }
     }
-    d
+    Some(d)
 }
 
 /// Progress as plain lines on stderr, for a log file or a pipe, where the
@@ -648,15 +683,24 @@ impl PlainLog {
     }
 }
 
-/// [`run_node`] without the closing log line.
-fn run_node_inner(key: &Key, node: &Node, ctx: &NodeContext<'_>, who: &str, t0: Instant) -> Done {
+/// [`run_node`] without the closing log line: the cached entry, or the
+/// stage computed under a claim, or (`Wait::No`) `None` when another run
+/// holds the claim.
+fn run_node_inner(
+    key: &Key,
+    node: &Node,
+    ctx: &NodeContext<'_>,
+    who: &str,
+    t0: Instant,
+    wait: Wait,
+) -> Option<Done> {
     let NodeContext {
         done,
         cache,
-        pipeline,
         warnings,
         bar,
         log,
+        ..
     } = *ctx;
     let stage = node.planned.stage.name();
     let warn = |w: String| {
@@ -669,31 +713,97 @@ fn run_node_inner(key: &Key, node: &Node, ctx: &NodeContext<'_>, who: &str, t0: 
         Some(u) => match done.get(&u) {
             Some(d) if d.status.ok() => d.payload.clone(),
             _ => {
-                return Done {
+                return Some(Done {
                     status: Status::Skipped,
                     meta: None,
                     payload: None,
                     seconds: 0.0,
-                };
+                });
             }
         },
     };
-    let mut recomputed = false;
-    match cache.get(stage, key) {
-        Lookup::Hit(entry) => {
-            return Done {
-                status: Status::Hit,
-                meta: Some(entry.meta),
-                payload: Some(std::sync::Arc::new(entry.payload)),
-                seconds: t0.elapsed().as_secs_f64(),
-            };
+    let hit = |entry: Entry| Done {
+        status: Status::Hit,
+        meta: Some(entry.meta),
+        payload: Some(std::sync::Arc::new(entry.payload)),
+        seconds: t0.elapsed().as_secs_f64(),
+    };
+    let mut corrupt: Option<String> = None;
+    let mut waited_for: Option<String> = None;
+    let mut poll = POLL_FIRST;
+    loop {
+        match cache.get(stage, key) {
+            Lookup::Hit(entry) => return Some(hit(entry)),
+            Lookup::Miss => {}
+            Lookup::Corrupt(reason) => {
+                if corrupt.is_none() {
+                    warn(format!("warning: {reason}; recomputing"));
+                }
+                corrupt = Some(reason);
+            }
         }
-        Lookup::Miss => {}
-        Lookup::Corrupt(reason) => {
-            warn(format!("warning: {reason}; recomputing"));
-            recomputed = true;
+        let claim = match cache.claim(stage, key) {
+            Ok(crate::shared_fs::Claimed::Mine(c)) => Some(c),
+            Ok(crate::shared_fs::Claimed::Held(owner)) => {
+                if wait == Wait::No {
+                    return None;
+                }
+                if waited_for.as_deref() != Some(owner.as_str()) {
+                    let line = format!("waiting for run {owner}, which is computing it");
+                    bar.set_message(format!("{stage}: {line}"));
+                    if let Some(log) = log {
+                        log.line(who, &line);
+                    }
+                    waited_for = Some(owner);
+                }
+                std::thread::sleep(poll);
+                poll = (poll * 3 / 2).min(POLL_MAX);
+                continue;
+            }
+            Err(e) => {
+                warn(format!(
+                    "warning: could not claim {stage} {}: {e}; computing it unclaimed",
+                    key.hex()
+                ));
+                None
+            }
+        };
+        // another run may have stored it just before the claim was taken
+        if claim.is_some()
+            && let Lookup::Hit(entry) = cache.get(stage, key)
+        {
+            return Some(hit(entry));
         }
+        let d = compute_node(key, node, ctx, who, t0, upstream_payload, corrupt.is_some());
+        drop(claim);
+        return Some(d);
     }
+}
+
+/// Compute a stage and store its entry (nothing is stored on failure).
+fn compute_node(
+    key: &Key,
+    node: &Node,
+    ctx: &NodeContext<'_>,
+    who: &str,
+    t0: Instant,
+    upstream_payload: Option<std::sync::Arc<Vec<u8>>>,
+    recomputed: bool,
+) -> Done {
+    let NodeContext {
+        cache,
+        pipeline,
+        warnings,
+        bar,
+        log,
+        ..
+    } = *ctx;
+    let stage = node.planned.stage.name();
+    let warn = |w: String| {
+        if let Ok(mut v) = warnings.lock() {
+            v.push(w);
+        }
+    };
     // when the last plain line was printed, and the last line not printed
     let last = Mutex::new((None::<Instant>, None::<String>));
     let progress = |line: &str| {
