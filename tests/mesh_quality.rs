@@ -255,46 +255,38 @@ fn node_and_face_sets_are_on_the_right_surfaces() {
     }
 }
 
-/// Minimal XML structural check: balanced tags and declared counts.
-fn check_xml(s: &str) -> (usize, usize) {
-    let mut stack: Vec<String> = Vec::new();
-    let mut rest = s;
-    while let Some(i) = rest.find('<') {
-        let j = rest[i..].find('>').expect("unterminated tag") + i;
-        let tag = &rest[i + 1..j];
-        rest = &rest[j + 1..];
-        if tag.starts_with('?') {
-            continue;
-        }
-        let name: String = tag
-            .trim_start_matches('/')
-            .chars()
-            .take_while(|c| c.is_alphanumeric())
-            .collect();
-        if tag.starts_with('/') {
-            assert_eq!(
-                stack.pop().as_deref(),
-                Some(name.as_str()),
-                "mismatched </{name}>"
-            );
-        } else if !tag.ends_with('/') {
-            stack.push(name);
-        }
-    }
-    assert!(stack.is_empty(), "unclosed {stack:?}");
-    let attr = |k: &str| -> usize {
-        let i = s.find(&format!("{k}=\"")).unwrap() + k.len() + 2;
-        s[i..].split('"').next().unwrap().parse().unwrap()
+/// A VTU read back with `vtkio`'s XML reader: its one piece, and each
+/// data array as (name, components, values as f64).
+fn read_vtu(
+    xml: &[u8],
+) -> (
+    vtkio::model::UnstructuredGridPiece,
+    Vec<(String, u32, Vec<f64>)>,
+) {
+    use vtkio::model::{Attribute, DataSet, Piece};
+    let vtk = vtkio::Vtk::parse_xml(xml).expect("well-formed VTU");
+    let DataSet::UnstructuredGrid { mut pieces, .. } = vtk.data else {
+        panic!("not an unstructured grid");
     };
-    (attr("NumberOfPoints"), attr("NumberOfCells"))
-}
-
-fn array<'a>(s: &'a str, name: &str) -> Vec<&'a str> {
-    let i = s.find(&format!("Name=\"{name}\"")).unwrap();
-    let body = &s[i..];
-    let start = body.find('>').unwrap() + 1;
-    let end = body.find("</DataArray>").unwrap();
-    body[start..end].split_whitespace().collect()
+    assert_eq!(pieces.len(), 1);
+    let Piece::Inline(piece) = pieces.remove(0) else {
+        panic!("piece not inline");
+    };
+    let arrays = piece
+        .data
+        .point
+        .iter()
+        .chain(&piece.data.cell)
+        .map(|a| match a {
+            Attribute::DataArray(d) => (
+                d.name.clone(),
+                d.elem.num_comp(),
+                d.data.cast_into::<f64>().unwrap(),
+            ),
+            Attribute::Field { name, .. } => panic!("field {name}"),
+        })
+        .collect();
+    (*piece, arrays)
 }
 
 #[test]
@@ -320,25 +312,24 @@ fn vtu_export_is_well_formed() {
         &[("element_id", &ids)],
     )
     .unwrap();
-    let s = String::from_utf8(buf).unwrap();
-    let (np, nc) = check_xml(&s);
+    let (piece, arrays) = read_vtu(&buf);
+    let (np, nc) = (piece.num_points(), piece.cells.types.len());
     assert_eq!((np, nc), (m.nodes.len(), m.elements.len()));
     assert_eq!((np, nc), (q.n_nodes, q.n_elements));
-    assert_eq!(array(&s, "connectivity").len(), 8 * nc);
-    assert_eq!(array(&s, "offsets").len(), nc);
-    assert_eq!(
-        array(&s, "types").iter().filter(|t| **t == "12").count(),
-        nc
+    assert!(
+        piece
+            .cells
+            .types
+            .iter()
+            .all(|t| *t == vtkio::model::CellType::Hexahedron)
     );
-    assert_eq!(array(&s, "part").len(), nc);
-    let r = array(&s, "radius");
-    assert_eq!(r.len(), np);
-    assert_eq!(
-        r[3].parse::<f64>().unwrap(),
-        radius[3],
-        "round-trips exactly"
-    );
-    assert_eq!(array(&s, "element_id").len(), nc);
+    let (conn, offsets) = piece.cells.cell_verts.into_xml();
+    assert_eq!(conn.len(), 8 * nc);
+    assert_eq!(offsets.len(), nc);
+    let array = |name: &str| &arrays.iter().find(|a| a.0 == name).unwrap().2;
+    assert_eq!(array("part").len(), nc);
+    assert_eq!(array("radius"), &radius, "round-trips exactly");
+    assert_eq!(array("element_id"), &ids);
     // errors instead of panics
     let short = [1.0, 2.0];
     assert!(matches!(

@@ -1,12 +1,21 @@
-//! ASCII VTK XML UnstructuredGrid (`.vtu`) export for ParaView: hex meshes
-//! (hexahedra, VTK type 12) with the part id as cell data, triangulated
-//! surfaces (VTK type 5, e.g. a contact surface with its pressure), any
-//! number of named f64 point- and cell-data fields, and ParaView `.pvd`
+//! VTK XML UnstructuredGrid (`.vtu`) export for ParaView, written through
+//! the `vtkio` crate: hex meshes (hexahedra, VTK type 12) with the part id
+//! as cell data, triangulated surfaces (VTK type 5, e.g. a contact surface
+//! with its pressure), any number of named f64 point- and cell-data fields
+//! (base64 binary, so values round-trip bit for bit), and ParaView `.pvd`
 //! collections that list several `.vtu` files as the steps of one series.
+//!
+//! The `.pvd` writer is the one hand-written part: a `.pvd` is ParaView's
+//! own collection format, which `vtkio` (like VTK itself) has no model for;
+//! it is a dozen lines of XML with escaped attributes.
 
 use std::io::Write;
 
 use thiserror::Error;
+use vtkio::model::{
+    Attribute, Attributes, ByteOrder, CellType, Cells, DataSet, UnstructuredGridPiece, Version,
+    VertexNumbers, Vtk,
+};
 
 use super::HexMesh;
 
@@ -32,6 +41,9 @@ pub enum VtuError {
     /// A field name would break the XML.
     #[error("invalid field name `{0}` (use letters, digits, `_`, `-`, `.`)")]
     FieldName(String),
+    /// The VTK writer refused the data set.
+    #[error("VTK writer: {0}")]
+    Vtk(String),
 }
 
 /// A named f64 field (one value per point or per cell).
@@ -57,20 +69,69 @@ fn check(fields: &[Field], n: usize) -> Result<(), VtuError> {
     Ok(())
 }
 
-fn write_field<W: Write>(w: &mut W, name: &str, v: &[f64]) -> std::io::Result<()> {
-    writeln!(
-        w,
-        "        <DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">"
-    )?;
-    for chunk in v.chunks(6) {
-        let line: Vec<String> = chunk.iter().map(|x| format!("{x:.17e}")).collect();
-        writeln!(w, "          {}", line.join(" "))?;
-    }
-    writeln!(w, "        </DataArray>")
+/// One f64 field as a `vtkio` data array: 1 component is a scalar field, 3
+/// a vector field (the first of each kind becomes ParaView's active one).
+fn attribute(name: &str, v: &[f64], components: usize) -> Attribute {
+    let a = if components == 3 {
+        Attribute::vectors(name)
+    } else {
+        Attribute::scalars(name, components as u32)
+    };
+    a.with_data(v.to_vec())
 }
 
-/// Write `mesh` as an ASCII VTU to `w`, with extra point and cell fields.
-/// Cell data always contains `part` (Int32, index into `mesh.parts`).
+/// Write an unstructured grid (points, cells of one type, the Int32 `part`
+/// cell array, then the given fields) as VTU XML to `w`.
+fn write_grid<W: Write>(
+    w: &mut W,
+    points: Vec<f64>,
+    cells: Cells,
+    part: Vec<i32>,
+    point_data: Vec<Attribute>,
+    cell_data: Vec<Attribute>,
+) -> Result<(), VtuError> {
+    let mut cell = vec![Attribute::scalars("part", 1).with_data(part)];
+    cell.extend(cell_data);
+    let vtk = Vtk {
+        version: Version::new_xml(1, 0),
+        byte_order: ByteOrder::LittleEndian,
+        title: String::new(),
+        file_path: None,
+        data: DataSet::inline(UnstructuredGridPiece {
+            points: points.into(),
+            cells,
+            data: Attributes {
+                point: point_data,
+                cell,
+            },
+        }),
+    };
+    let mut buf = Vec::new();
+    vtk.write_xml(&mut buf)
+        .map_err(|e| VtuError::Vtk(e.to_string()))?;
+    buf.push(b'\n');
+    w.write_all(&buf)?;
+    w.flush()?;
+    Ok(())
+}
+
+/// Cells of one VTK type, each with the point indices in `conn` (every
+/// `per_cell` of them one cell).
+fn cells(conn: Vec<u64>, per_cell: usize, kind: CellType) -> Cells {
+    let n = conn.len() / per_cell;
+    Cells {
+        cell_verts: VertexNumbers::XML {
+            offsets: (1..=n as u64).map(|i| i * per_cell as u64).collect(),
+            connectivity: conn,
+        },
+        types: vec![kind; n],
+    }
+}
+
+/// Write `mesh` as a VTU to `w`, with extra point and cell fields (one
+/// value per node or element). Cell data always contains `part` (Int32,
+/// index into `mesh.parts`). Errors, without writing anything, on a bad
+/// field name or length.
 pub fn write_vtu<W: Write>(
     w: &mut W,
     mesh: &HexMesh,
@@ -79,81 +140,15 @@ pub fn write_vtu<W: Write>(
 ) -> Result<(), VtuError> {
     check(point_data, mesh.nodes.len())?;
     check(cell_data, mesh.elements.len())?;
-    let mut w = std::io::BufWriter::new(w);
-    writeln!(w, "<?xml version=\"1.0\"?>")?;
-    writeln!(
+    let conn = mesh.elements.iter().flatten().map(|&i| i as u64).collect();
+    write_grid(
         w,
-        "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
-    )?;
-    writeln!(w, "  <UnstructuredGrid>")?;
-    writeln!(
-        w,
-        "    <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
-        mesh.nodes.len(),
-        mesh.elements.len()
-    )?;
-    writeln!(w, "      <Points>")?;
-    writeln!(
-        w,
-        "        <DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">"
-    )?;
-    for p in &mesh.nodes {
-        writeln!(w, "          {:.17e} {:.17e} {:.17e}", p[0], p[1], p[2])?;
-    }
-    writeln!(w, "        </DataArray>")?;
-    writeln!(w, "      </Points>")?;
-    writeln!(w, "      <Cells>")?;
-    writeln!(
-        w,
-        "        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">"
-    )?;
-    for e in &mesh.elements {
-        let s: Vec<String> = e.iter().map(|n| n.to_string()).collect();
-        writeln!(w, "          {}", s.join(" "))?;
-    }
-    writeln!(w, "        </DataArray>")?;
-    writeln!(
-        w,
-        "        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">"
-    )?;
-    for chunk in (1..=mesh.elements.len()).collect::<Vec<_>>().chunks(12) {
-        let s: Vec<String> = chunk.iter().map(|i| (8 * i).to_string()).collect();
-        writeln!(w, "          {}", s.join(" "))?;
-    }
-    writeln!(w, "        </DataArray>")?;
-    writeln!(
-        w,
-        "        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">"
-    )?;
-    for chunk in mesh.elements.chunks(24) {
-        writeln!(w, "          {}", vec!["12"; chunk.len()].join(" "))?;
-    }
-    writeln!(w, "        </DataArray>")?;
-    writeln!(w, "      </Cells>")?;
-    writeln!(w, "      <PointData>")?;
-    for (name, v) in point_data {
-        write_field(&mut w, name, v)?;
-    }
-    writeln!(w, "      </PointData>")?;
-    writeln!(w, "      <CellData Scalars=\"part\">")?;
-    writeln!(
-        w,
-        "        <DataArray type=\"Int32\" Name=\"part\" format=\"ascii\">"
-    )?;
-    for chunk in mesh.element_part.chunks(24) {
-        let s: Vec<String> = chunk.iter().map(|p| p.to_string()).collect();
-        writeln!(w, "          {}", s.join(" "))?;
-    }
-    writeln!(w, "        </DataArray>")?;
-    for (name, v) in cell_data {
-        write_field(&mut w, name, v)?;
-    }
-    writeln!(w, "      </CellData>")?;
-    writeln!(w, "    </Piece>")?;
-    writeln!(w, "  </UnstructuredGrid>")?;
-    writeln!(w, "</VTKFile>")?;
-    w.flush()?;
-    Ok(())
+        mesh.nodes.iter().flatten().copied().collect(),
+        cells(conn, 8, CellType::Hexahedron),
+        mesh.element_part.iter().map(|&p| p as i32).collect(),
+        point_data.iter().map(|(n, v)| attribute(n, v, 1)).collect(),
+        cell_data.iter().map(|(n, v)| attribute(n, v, 1)).collect(),
+    )
 }
 
 /// A triangulated surface for [`write_surface_vtu`]: 3-D points, triangles
@@ -169,14 +164,14 @@ pub struct Surface {
     pub part: Vec<i32>,
 }
 
-/// Write `surface` as an ASCII VTU of triangles (VTK type 5) to `w`, with
-/// named f64 point fields and cell fields. A field may have 1 component
-/// (one value per point/cell) or 3 (`name` ends the values of a vector,
-/// e.g. a displacement, given as `3 × n` values x, y, z, ...): the number of
-/// components is the field length divided by the point or cell count.
-/// Cell data always holds `part` (Int32). Errors, without writing anything,
-/// on a triangle index out of range, a `part` list of the wrong length, a
-/// non-finite coordinate, a bad field name or a field of the wrong length.
+/// Write `surface` as a VTU of triangles (VTK type 5) to `w`, with named
+/// f64 point fields and cell fields. A field may have 1 component (one
+/// value per point/cell) or 3 (a vector, e.g. a displacement, given as
+/// `3 × n` values x, y, z, ...): the number of components is the field
+/// length divided by the point or cell count. Cell data always holds `part`
+/// (Int32). Errors, without writing anything, on a triangle index out of
+/// range, a `part` list of the wrong length, a non-finite coordinate, a bad
+/// field name or a field of the wrong length.
 pub fn write_surface_vtu<W: Write>(
     w: &mut W,
     surface: &Surface,
@@ -204,115 +199,34 @@ pub fn write_surface_vtu<W: Write>(
     if surface.points.iter().flatten().any(|x| !x.is_finite()) {
         return Err(VtuError::Surface("non-finite point coordinate".into()));
     }
-    let components = |fields: &[Field], n: usize| -> Result<Vec<usize>, VtuError> {
+    let attributes = |fields: &[Field], n: usize| -> Result<Vec<Attribute>, VtuError> {
         fields
             .iter()
             .map(|(name, v)| {
                 if v.len() == 3 * n && n > 0 {
-                    check(&[(name, &v[..n])], n).map(|()| 3)
+                    check(&[(name, &v[..n])], n).map(|()| attribute(name, v, 3))
                 } else {
-                    check(&[(name, v)], n).map(|()| 1)
+                    check(&[(name, v)], n).map(|()| attribute(name, v, 1))
                 }
             })
             .collect()
     };
-    let pc = components(point_data, np)?;
-    let cc = components(cell_data, nc)?;
-    let mut w = std::io::BufWriter::new(w);
-    writeln!(w, "<?xml version=\"1.0\"?>")?;
-    writeln!(
+    let pd = attributes(point_data, np)?;
+    let cd = attributes(cell_data, nc)?;
+    let conn = surface
+        .triangles
+        .iter()
+        .flatten()
+        .map(|&i| i as u64)
+        .collect();
+    write_grid(
         w,
-        "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
-    )?;
-    writeln!(w, "  <UnstructuredGrid>")?;
-    writeln!(
-        w,
-        "    <Piece NumberOfPoints=\"{np}\" NumberOfCells=\"{nc}\">"
-    )?;
-    writeln!(w, "      <Points>")?;
-    writeln!(
-        w,
-        "        <DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">"
-    )?;
-    for p in &surface.points {
-        writeln!(w, "          {:.17e} {:.17e} {:.17e}", p[0], p[1], p[2])?;
-    }
-    writeln!(w, "        </DataArray>")?;
-    writeln!(w, "      </Points>")?;
-    writeln!(w, "      <Cells>")?;
-    writeln!(
-        w,
-        "        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">"
-    )?;
-    for t in &surface.triangles {
-        writeln!(w, "          {} {} {}", t[0], t[1], t[2])?;
-    }
-    writeln!(w, "        </DataArray>")?;
-    writeln!(
-        w,
-        "        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">"
-    )?;
-    for chunk in (1..=nc).collect::<Vec<_>>().chunks(12) {
-        let s: Vec<String> = chunk.iter().map(|i| (3 * i).to_string()).collect();
-        writeln!(w, "          {}", s.join(" "))?;
-    }
-    writeln!(w, "        </DataArray>")?;
-    writeln!(
-        w,
-        "        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">"
-    )?;
-    for chunk in surface.triangles.chunks(24) {
-        writeln!(w, "          {}", vec!["5"; chunk.len()].join(" "))?;
-    }
-    writeln!(w, "        </DataArray>")?;
-    writeln!(w, "      </Cells>")?;
-    match point_data.iter().zip(&pc).find(|(_, c)| **c == 1) {
-        Some(((name, _), _)) => writeln!(w, "      <PointData Scalars=\"{name}\">")?,
-        None => writeln!(w, "      <PointData>")?,
-    }
-    for ((name, v), &c) in point_data.iter().zip(&pc) {
-        write_components(&mut w, name, v, c)?;
-    }
-    writeln!(w, "      </PointData>")?;
-    writeln!(w, "      <CellData Scalars=\"part\">")?;
-    writeln!(
-        w,
-        "        <DataArray type=\"Int32\" Name=\"part\" format=\"ascii\">"
-    )?;
-    for chunk in surface.part.chunks(24) {
-        let s: Vec<String> = chunk.iter().map(|p| p.to_string()).collect();
-        writeln!(w, "          {}", s.join(" "))?;
-    }
-    writeln!(w, "        </DataArray>")?;
-    for ((name, v), &c) in cell_data.iter().zip(&cc) {
-        write_components(&mut w, name, v, c)?;
-    }
-    writeln!(w, "      </CellData>")?;
-    writeln!(w, "    </Piece>")?;
-    writeln!(w, "  </UnstructuredGrid>")?;
-    writeln!(w, "</VTKFile>")?;
-    w.flush()?;
-    Ok(())
-}
-
-fn write_components<W: Write>(
-    w: &mut W,
-    name: &str,
-    v: &[f64],
-    components: usize,
-) -> std::io::Result<()> {
-    if components == 1 {
-        return write_field(w, name, v);
-    }
-    writeln!(
-        w,
-        "        <DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{components}\" format=\"ascii\">"
-    )?;
-    for chunk in v.chunks(components) {
-        let line: Vec<String> = chunk.iter().map(|x| format!("{x:.17e}")).collect();
-        writeln!(w, "          {}", line.join(" "))?;
-    }
-    writeln!(w, "        </DataArray>")
+        surface.points.iter().flatten().copied().collect(),
+        cells(conn, 3, CellType::Triangle),
+        surface.part.clone(),
+        pd,
+        cd,
+    )
 }
 
 /// Escape `&`, `<`, `>`, `"` and `'` for an XML attribute value.
@@ -360,168 +274,51 @@ pub fn write_pvd<W: Write>(w: &mut W, datasets: &[(String, String)]) -> Result<(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::collections::BTreeMap;
+    use vtkio::model::{DataArray, IOBuffer, Piece};
 
-    /// An XML element as the test parser reads it.
-    #[derive(Debug, Default)]
-    struct Node {
-        name: String,
-        attrs: BTreeMap<String, String>,
-        text: String,
-        children: Vec<Node>,
+    /// What a VTU holds, as `vtkio`'s XML reader gives it back.
+    struct ReadBack {
+        points: Vec<f64>,
+        connectivity: Vec<u64>,
+        offsets: Vec<u64>,
+        types: Vec<CellType>,
+        point: Vec<(String, u32, IOBuffer)>,
+        cell: Vec<(String, u32, IOBuffer)>,
     }
 
-    impl Node {
-        fn child(&self, name: &str) -> &Node {
-            self.children
-                .iter()
-                .find(|c| c.name == name)
-                .unwrap_or_else(|| panic!("<{}> has no <{name}>", self.name))
-        }
-        fn arrays(&self) -> Vec<&Node> {
-            self.children
-                .iter()
-                .filter(|c| c.name == "DataArray")
-                .collect()
-        }
-        fn numbers(&self) -> Vec<f64> {
-            self.text
-                .split_whitespace()
-                .map(|t| t.parse().unwrap_or_else(|_| panic!("not a number: {t}")))
-                .collect()
-        }
-        fn attr(&self, k: &str) -> &str {
-            self.attrs
-                .get(k)
-                .unwrap_or_else(|| panic!("<{}> has no {k}", self.name))
-        }
-    }
-
-    /// A small strict XML reader (elements, quoted attributes, text; the
-    /// `<?xml?>` declaration): fails on unbalanced or mismatched tags,
-    /// unquoted attributes or trailing content.
-    fn parse(xml: &str) -> Result<Node, String> {
-        let mut s = xml.trim_start();
-        if let Some(rest) = s.strip_prefix("<?") {
-            let end = rest.find("?>").ok_or("unterminated declaration")?;
-            s = &rest[end + 2..];
-        }
-        let mut stack: Vec<Node> = vec![Node::default()];
-        while !s.is_empty() {
-            let lt = s.find('<').unwrap_or(s.len());
-            let text = &s[..lt];
-            if stack.len() == 1 && !text.trim().is_empty() {
-                return Err(format!("text outside the root: {text:?}"));
-            }
-            stack.last_mut().unwrap().text.push_str(text);
-            s = &s[lt..];
-            if s.is_empty() {
-                break;
-            }
-            let gt = s.find('>').ok_or("unterminated tag")?;
-            let tag = &s[1..gt];
-            s = &s[gt + 1..];
-            if let Some(name) = tag.strip_prefix('/') {
-                let done = stack.pop().ok_or("too many closing tags")?;
-                if done.name != name.trim() || stack.is_empty() {
-                    return Err(format!("</{name}> closes <{}>", done.name));
-                }
-                stack.last_mut().unwrap().children.push(done);
-                continue;
-            }
-            let (tag, empty) = match tag.strip_suffix('/') {
-                Some(t) => (t, true),
-                None => (tag, false),
-            };
-            let mut parts = tag.splitn(2, char::is_whitespace);
-            let mut node = Node {
-                name: parts.next().unwrap_or("").to_string(),
-                ..Node::default()
-            };
-            let mut rest = parts.next().unwrap_or("").trim();
-            while !rest.is_empty() {
-                let eq = rest
-                    .find("=\"")
-                    .ok_or(format!("bad attribute in <{tag}>"))?;
-                let key = rest[..eq].trim().to_string();
-                let after = &rest[eq + 2..];
-                let close = after.find('"').ok_or("unterminated attribute")?;
-                node.attrs.insert(key, after[..close].to_string());
-                rest = after[close + 1..].trim_start();
-            }
-            if empty {
-                stack.last_mut().unwrap().children.push(node);
-            } else {
-                stack.push(node);
-            }
-        }
-        if stack.len() != 1 {
-            return Err(format!("{} unclosed elements", stack.len() - 1));
-        }
-        let mut doc = stack.pop().unwrap();
-        if doc.children.len() != 1 {
-            return Err(format!("{} root elements", doc.children.len()));
-        }
-        Ok(doc.children.pop().unwrap())
-    }
-
-    /// Parse a VTU and check its structure: counts, connectivity against
-    /// offsets, types, and the length of every data array. Returns the
-    /// piece and `(points, cells)`.
-    fn check_vtu(xml: &str, nodes_per_cell: usize, vtk_type: f64) -> (Node, usize, usize) {
-        let root = parse(xml).unwrap();
-        assert_eq!(root.name, "VTKFile");
-        assert_eq!(root.attr("type"), "UnstructuredGrid");
-        let mut grid = root.children.into_iter().next().unwrap();
-        assert_eq!(grid.name, "UnstructuredGrid");
-        let piece = grid.children.remove(0);
-        let np: usize = piece.attr("NumberOfPoints").parse().unwrap();
-        let nc: usize = piece.attr("NumberOfCells").parse().unwrap();
-        let pts = piece.child("Points").arrays()[0].numbers();
-        assert_eq!(pts.len(), 3 * np);
-        let cells = piece.child("Cells");
-        let by_name = |n: &str| {
-            cells
-                .arrays()
-                .into_iter()
-                .find(|a| a.attr("Name") == n)
-                .unwrap()
-                .numbers()
+    fn read_back(xml: &[u8]) -> ReadBack {
+        let text = std::str::from_utf8(xml).unwrap();
+        assert!(
+            text.starts_with("<VTKFile type=\"UnstructuredGrid\""),
+            "{text:.200}"
+        );
+        let vtk = Vtk::parse_xml(xml).unwrap();
+        let DataSet::UnstructuredGrid { mut pieces, .. } = vtk.data else {
+            panic!("not an unstructured grid");
         };
-        let (conn, offs, types) = (
-            by_name("connectivity"),
-            by_name("offsets"),
-            by_name("types"),
-        );
-        assert_eq!(offs.len(), nc);
-        assert_eq!(types.len(), nc);
-        assert!(types.iter().all(|&t| t == vtk_type));
-        let mut prev = 0.0;
-        for &o in &offs {
-            assert_eq!(o - prev, nodes_per_cell as f64, "offsets step");
-            prev = o;
+        assert_eq!(pieces.len(), 1);
+        let Piece::Inline(piece) = pieces.remove(0) else {
+            panic!("piece not inline");
+        };
+        let arrays = |a: Vec<Attribute>| {
+            a.into_iter()
+                .map(|a| match a {
+                    Attribute::DataArray(DataArray { name, elem, data }) => {
+                        (name, elem.num_comp(), data)
+                    }
+                    Attribute::Field { name, .. } => panic!("field {name}"),
+                })
+                .collect()
+        };
+        let (connectivity, offsets) = piece.cells.cell_verts.into_xml();
+        ReadBack {
+            points: piece.points.into_vec().unwrap(),
+            connectivity,
+            offsets,
+            types: piece.cells.types,
+            point: arrays(piece.data.point),
+            cell: arrays(piece.data.cell),
         }
-        assert_eq!(
-            conn.len() as f64,
-            prev,
-            "connectivity ends at the last offset"
-        );
-        assert!(conn.iter().all(|&i| i >= 0.0 && (i as usize) < np));
-        for (section, n) in [("PointData", np), ("CellData", nc)] {
-            for a in piece.child(section).arrays() {
-                let comps: usize = a
-                    .attrs
-                    .get("NumberOfComponents")
-                    .map_or(1, |c| c.parse().unwrap());
-                assert_eq!(
-                    a.numbers().len(),
-                    comps * n,
-                    "{section} array {}",
-                    a.attr("Name")
-                );
-            }
-        }
-        (piece, np, nc)
     }
 
     fn square() -> Surface {
@@ -538,9 +335,9 @@ mod tests {
     }
 
     #[test]
-    fn surface_vtu_parses_back_with_consistent_arrays() {
+    fn surface_vtu_reads_back_exactly() {
         let s = square();
-        let p = [0.0, 1.5, 2.5, 0.25];
+        let p = [0.0, 1.0 / 3.0, 2.5, 0.25];
         let u: Vec<f64> = (0..12).map(|i| i as f64 * 0.1).collect();
         let mut buf = Vec::new();
         write_surface_vtu(
@@ -550,26 +347,33 @@ mod tests {
             &[("area_mm2", &[0.5, 0.5])],
         )
         .unwrap();
-        let xml = String::from_utf8(buf).unwrap();
-        let (piece, np, nc) = check_vtu(&xml, 3, 5.0);
-        assert_eq!((np, nc), (4, 2));
-        let pd = piece.child("PointData");
-        assert_eq!(pd.attr("Scalars"), "pressure_mpa");
-        let arrays = pd.arrays();
-        assert_eq!(arrays[0].numbers(), p.to_vec());
-        assert_eq!(arrays[1].attr("NumberOfComponents"), "3");
-        assert_eq!(arrays[1].numbers(), u);
-        let part = &piece.child("CellData").arrays()[0];
-        assert_eq!(part.attr("Name"), "part");
-        assert_eq!(part.attr("type"), "Int32");
-        assert_eq!(part.numbers(), vec![0.0, 1.0]);
-        // Values round-trip exactly (17 significant digits).
-        let pts = piece.child("Points").arrays()[0].numbers();
-        assert_eq!(pts[11], 0.5);
+        let text = String::from_utf8(buf.clone()).unwrap();
+        assert!(text.contains("<PointData Scalars=\"pressure_mpa\" Vectors=\"displacement_mm\""));
+        assert!(text.contains("<CellData Scalars=\"part\""));
+        let r = read_back(&buf);
+        let flat: Vec<f64> = s.points.iter().flatten().copied().collect();
+        assert_eq!(r.points, flat);
+        assert_eq!(r.connectivity, vec![0, 1, 2, 0, 2, 3]);
+        assert_eq!(r.offsets, vec![3, 6]);
+        assert_eq!(r.types, vec![CellType::Triangle; 2]);
+        assert_eq!(r.point[0].0, "pressure_mpa");
+        assert_eq!(r.point[0].1, 1);
+        // bit for bit: 1/3 survives (binary, not decimal text)
+        assert_eq!(r.point[0].2.clone().into_vec::<f64>().unwrap(), p.to_vec());
+        assert_eq!(r.point[1].0, "displacement_mm");
+        assert_eq!(r.point[1].1, 3);
+        assert_eq!(r.point[1].2.clone().into_vec::<f64>().unwrap(), u);
+        assert_eq!(r.cell[0].0, "part");
+        assert_eq!(r.cell[0].2.clone().into_vec::<i32>().unwrap(), vec![0, 1]);
+        assert_eq!(r.cell[1].0, "area_mm2");
+        assert_eq!(
+            r.cell[1].2.clone().into_vec::<f64>().unwrap(),
+            vec![0.5, 0.5]
+        );
     }
 
     #[test]
-    fn hex_vtu_parses_back() {
+    fn hex_vtu_reads_back() {
         let hex = crate::mesh::block::mesh_block(&crate::mesh::block::BlockParams {
             width: 2.0,
             depth: 2.0,
@@ -583,17 +387,16 @@ mod tests {
         let f: Vec<f64> = (0..hex.nodes.len()).map(|i| i as f64).collect();
         let mut buf = Vec::new();
         write_vtu(&mut buf, &hex, &[("id", &f)], &[]).unwrap();
-        let (_, np, nc) = check_vtu(&String::from_utf8(buf).unwrap(), 8, 12.0);
-        assert_eq!((np, nc), (hex.nodes.len(), hex.elements.len()));
-    }
-
-    #[test]
-    fn the_checker_rejects_broken_xml() {
-        assert!(parse("<a><b></a></b>").is_err());
-        assert!(parse("<a><b>").is_err());
-        assert!(parse("<a x=1></a>").is_err());
-        assert!(parse("<a></a><b></b>").is_err());
-        assert!(parse("<a><b x=\"1\"/>text</a>").is_ok());
+        let r = read_back(&buf);
+        assert_eq!(r.points.len(), 3 * hex.nodes.len());
+        assert_eq!(r.types, vec![CellType::Hexahedron; hex.elements.len()]);
+        let conn: Vec<u64> = hex.elements.iter().flatten().map(|&i| i as u64).collect();
+        assert_eq!(r.connectivity, conn);
+        assert_eq!(r.offsets.last(), Some(&(conn.len() as u64)));
+        assert_eq!(r.point[0].2.clone().into_vec::<f64>().unwrap(), f);
+        let part: Vec<i32> = hex.element_part.iter().map(|&p| p as i32).collect();
+        assert_eq!(r.cell[0].0, "part");
+        assert_eq!(r.cell[0].2.clone().into_vec::<i32>().unwrap(), part);
     }
 
     #[test]
@@ -627,14 +430,19 @@ mod tests {
         ];
         let mut buf = Vec::new();
         write_pvd(&mut buf, &sets).unwrap();
-        let root = parse(&String::from_utf8(buf).unwrap()).unwrap();
-        assert_eq!(root.attr("type"), "Collection");
-        let ds = &root.child("Collection").children;
+        let text = String::from_utf8(buf).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], "<?xml version=\"1.0\"?>");
+        assert!(lines[1].starts_with("<VTKFile type=\"Collection\""));
+        let ds: Vec<&str> = lines
+            .iter()
+            .filter(|l| l.contains("<DataSet "))
+            .copied()
+            .collect();
         assert_eq!(ds.len(), 2);
-        assert_eq!(ds[0].attr("timestep"), "0");
-        assert_eq!(ds[1].attr("timestep"), "1");
-        assert_eq!(ds[0].attr("file"), "run/ssm-walking.vtu");
-        assert_eq!(ds[1].attr("name"), "a&amp;b");
-        assert_eq!(ds[1].attr("file"), "run/a&quot;b.vtu");
+        assert!(ds[0].contains("timestep=\"0\"") && ds[0].contains("file=\"run/ssm-walking.vtu\""));
+        assert!(ds[1].contains("timestep=\"1\" group=\"\" part=\"0\" name=\"a&amp;b\""));
+        assert!(ds[1].contains("file=\"run/a&quot;b.vtu\""));
+        assert_eq!(lines.last(), Some(&"</VTKFile>"));
     }
 }

@@ -242,9 +242,15 @@ mod tests {
         }
         // the knee file is in mm and MPa, with the compartments split at x = 0
         let knee = std::fs::read_to_string(&written[1]).unwrap();
-        assert!(
-            knee.contains("-1.00000000000000000e1 0.00000000000000000e0 0.00000000000000000e0")
-        );
+        let vtk = vtkio::Vtk::parse_xml(knee.as_bytes()).unwrap();
+        let vtkio::model::DataSet::UnstructuredGrid { pieces, .. } = vtk.data else {
+            panic!("not an unstructured grid");
+        };
+        let vtkio::model::Piece::Inline(piece) = &pieces[0] else {
+            panic!("piece not inline");
+        };
+        let points: Vec<f64> = piece.points.cast_into().unwrap();
+        assert_eq!(points[..3], [-10.0, 0.0, 0.0]);
         assert!(knee.contains("Name=\"pressure_mpa\""));
         assert!(knee.contains("Name=\"compartment\""));
         assert!(!knee.contains("displacement"));
