@@ -259,19 +259,23 @@ fn check(files: &[PathBuf]) -> Result<ExitCode, String> {
     for f in files {
         match load(f) {
             Ok((_, s)) => {
-                let cases = study::expand(&s);
                 println!(
                     "{}: ok — study `{}`, {} cases",
                     f.display(),
                     s.name,
-                    cases.len()
+                    s.case_count()
                 );
                 for note in unavailable_notes(&s) {
                     println!("  not computable: {note}");
                 }
             }
             Err(text) => {
-                eprint!("{text}");
+                // rendered diagnostics end with a newline; a read error does not
+                if text.ends_with('\n') {
+                    eprint!("{text}");
+                } else {
+                    eprintln!("{text}");
+                }
                 failed = true;
             }
         }

@@ -150,3 +150,27 @@ fn progress_callback_sees_every_iteration_and_json_roundtrip() {
     let back: arthro::fe::Solution = serde_json::from_str(&js).unwrap();
     assert_eq!(back.displacements, sol.displacements);
 }
+
+/// An overload (a force 10^5 times what the cube carries: its first
+/// correction is unbounded, though the model is constrained) is not
+/// blamed on a missing constraint: the load is cut back, and the error
+/// says where it stopped converging.
+#[test]
+fn an_overload_is_not_blamed_on_a_rigid_body_mode() {
+    let (mesh, mut m) = cube();
+    let top = mesh.nodes_where(2, 1.0);
+    let n = top.len() as f64;
+    for node in top {
+        m.nodal_forces.push(NodalForce {
+            node,
+            force: [0.0, 0.0, -1e5 / n],
+        });
+    }
+    match solve(&m, &SolverSettings::default(), None) {
+        Err(e @ SolveError::NotConverged(_)) => {
+            let msg = e.to_string();
+            assert!(!msg.contains("rigid-body mode"), "{msg}");
+        }
+        other => panic!("expected NotConverged, got {:?}", other.map(|_| ())),
+    }
+}

@@ -49,7 +49,7 @@ const CASES: &[(&str, Mutation, &str)] = &[
     (
         "unknown_material_reference",
         Mutation::Replace("cartilage = cart,", "cartilage = cartt,"),
-        "error: unknown material `cartt`\n --> unknown_material_reference.study:4:10\n  |\n4 | specimen hip = synthetic_hip { cartilage = cartt, bone = bone, body_weight = 836 N }\n  |          ^^^ `cartilage` must name a material defined in the study\n  = hint: did you mean `cart`?\n\n1 error in unknown_material_reference.study\n",
+        "error: unknown material `cartt`\n --> unknown_material_reference.study:4:44\n  |\n4 | specimen hip = synthetic_hip { cartilage = cartt, bone = bone, body_weight = 836 N }\n  |                                            ^^^^^ `cartilage` must name a material defined in the study\n  = hint: did you mean `cart`?\n\n1 error in unknown_material_reference.study\n",
     ),
     (
         "unknown_unit",
@@ -71,7 +71,7 @@ const CASES: &[(&str, Mutation, &str)] = &[
     (
         "unknown_keyword",
         Mutation::Append("outptu peak_pressure\n"),
-        "error: unknown block `outptu`\n --> unknown_keyword.study:7:1\n  |\n7 | outptu peak_pressure\n  | ^^^^^^ expected one of: study, specimen, material, variant, load, mesh, solver, sweep, output, claim\n  = hint: did you mean `output`?\n\n1 error in unknown_keyword.study\n",
+        "error: unknown block `outptu`\n --> unknown_keyword.study:7:1\n  |\n7 | outptu peak_pressure\n  | ^^^^^^ expected one of: study, specimen, material, variant, load, mesh, solver, sweep, output, claim, calibrate, candidate\n  = hint: did you mean `output`?\n\n1 error in unknown_keyword.study\n",
     ),
     (
         "claim_names",
@@ -89,7 +89,7 @@ const CASES: &[(&str, Mutation, &str)] = &[
             "body_weight = 836 N }",
             "body_weight = 836 N, bone_support = hollow, femoral_shell_extent = 100 deg }",
         ),
-        "error: `femoral_shell_extent` of `hip` is 100.0 deg\n --> femoral_shell_extent_inside_cartilage.study:4:107\n  |\n4 | specimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N, bone_support = hollow, femoral_shell_extent = 100 deg }\n  |                                                                                                           ^^^^^^^^^^^^^^^^^^^^ expected an angle between the femoral cartilage coverage (115.0 deg) and 180 deg\n  = hint: the hollow femoral shell runs from the cartilage down the head to the neck, e.g. `femoral_shell_extent = 140 deg`\n\n1 error in femoral_shell_extent_inside_cartilage.study\n",
+        "error: `femoral_shell_extent` of `hip` is 100.0 deg\n --> femoral_shell_extent_inside_cartilage.study:4:130\n  |\n4 | specimen hip = synthetic_hip { cartilage = cart, bone = bone, body_weight = 836 N, bone_support = hollow, femoral_shell_extent = 100 deg }\n  |                                                                                                                                  ^^^^^^^ expected an angle between the femoral cartilage coverage (115.0 deg) and 180 deg\n  = hint: the hollow femoral shell runs from the cartilage down the head to the neck, e.g. `femoral_shell_extent = 140 deg`\n\n1 error in femoral_shell_extent_inside_cartilage.study\n",
     ),
     (
         "incongruity_variation_out_of_range",

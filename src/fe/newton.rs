@@ -539,15 +539,28 @@ impl Ctx<'_, '_> {
             let t_solve = tsv.elapsed().as_secs_f64();
             let du_max = du.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             if du_max > 1e4 * self.length_scale {
-                let e = FeError::LinearSolver(format!(
-                    "stiffness matrix numerically singular (|du| = {du_max:e} vs model size {:e}); \
-                     check that every rigid-body mode is constrained",
-                    self.length_scale
-                ));
-                if attempt == 0 && it == 0 && self.history.steps.is_empty() {
-                    return Err(StepFail::Fatal(e));
+                // At the very start the first correction is linear in the
+                // load step: if even the smallest allowed step would leave
+                // it unbounded the matrix is singular (a free rigid-body
+                // mode); otherwise, and whenever the model has carried load
+                // before, the load is to blame and the step is cut back.
+                let smallest = st.min_step / (lambda - lambda_b).abs().max(st.min_step);
+                if attempt == 0
+                    && it == 0
+                    && self.history.steps.is_empty()
+                    && du_max * smallest > 1e4 * self.length_scale
+                {
+                    return Err(StepFail::Fatal(FeError::LinearSolver(format!(
+                        "stiffness matrix numerically singular (|du| = {du_max:e} vs model size {:e}); \
+                         check that every rigid-body mode is constrained",
+                        self.length_scale
+                    ))));
                 }
-                return Err(StepFail::Retry(e.to_string()));
+                return Err(StepFail::Retry(format!(
+                    "the Newton correction is unbounded at load factor {lambda} (|du| = {du_max:e} vs model size {:e}): \
+                     the load may be more than the model can carry (an overload), or a part lost its support",
+                    self.length_scale
+                )));
             }
             let mut s0 = dot(&du, &a.r_eq);
             if s0 >= 0.0

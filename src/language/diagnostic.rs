@@ -97,16 +97,29 @@ impl Diagnostic {
 
     /// Render as plain text against the file it refers to.
     pub fn render(&self, file_name: &str, source: &str) -> String {
-        let (line, col) = line_col(source, self.span.start);
-        let line_text = source.lines().nth(line - 1).unwrap_or("");
+        self.render_in(file_name, &LineIndex::new(source))
+    }
+
+    /// [`Diagnostic::render`] with the file's lines indexed once, so that
+    /// rendering many diagnostics takes time linear in their number.
+    fn render_in(&self, file_name: &str, lines: &LineIndex<'_>) -> String {
+        let source = lines.source;
+        let start = floor_char_boundary(source, self.span.start.min(source.len()));
+        let line = lines.line_of(start);
+        let line_start = lines.starts[line - 1];
+        let line_text = source[line_start..]
+            .split('\n')
+            .next()
+            .unwrap_or("")
+            .trim_end_matches('\r');
+        let col = source[line_start..start].chars().count() + 1;
         let gutter = line.to_string().len();
         let pad = " ".repeat(gutter);
         // The caret covers the span, clipped to the line it starts on.
-        let line_start = self.span.start + 1 - col_bytes(source, self.span.start);
         let line_end = line_start + line_text.len();
-        let caret_end = self.span.end.min(line_end).max(self.span.start + 1);
+        let caret_end = self.span.end.min(line_end).max(start + 1);
         let caret_len = source
-            .get(self.span.start..caret_end)
+            .get(start..caret_end)
             .map(|s| s.chars().count())
             .unwrap_or(1)
             .max(1);
@@ -132,14 +145,47 @@ impl Diagnostic {
     }
 }
 
-/// Render many diagnostics, separated by blank lines, with a count at the end.
+/// The byte offsets where the lines of a source start.
+struct LineIndex<'a> {
+    source: &'a str,
+    starts: Vec<usize>,
+}
+
+impl<'a> LineIndex<'a> {
+    fn new(source: &'a str) -> Self {
+        let starts = std::iter::once(0)
+            .chain(source.match_indices('\n').map(|(i, _)| i + 1))
+            .collect();
+        LineIndex { source, starts }
+    }
+
+    /// The 1-based line holding byte `offset`.
+    fn line_of(&self, offset: usize) -> usize {
+        self.starts.partition_point(|&s| s <= offset)
+    }
+}
+
+/// At most this many diagnostics are rendered; the rest are counted.
+pub const MAX_RENDERED: usize = 50;
+
+/// Render many diagnostics, separated by blank lines, with a count at the
+/// end: the first [`MAX_RENDERED`] in full, then how many more there are.
 pub fn render_all(diagnostics: &[Diagnostic], file_name: &str, source: &str) -> String {
+    let lines = LineIndex::new(source);
     let mut out = String::new();
-    for d in diagnostics {
-        out.push_str(&d.render(file_name, source));
+    for d in diagnostics.iter().take(MAX_RENDERED) {
+        out.push_str(&d.render_in(file_name, &lines));
         out.push('\n');
     }
     let n = diagnostics.len();
+    if n > MAX_RENDERED {
+        let more = n - MAX_RENDERED;
+        let _ = writeln!(
+            out,
+            "... and {more} more error{} (the first {MAX_RENDERED} are shown)",
+            if more == 1 { "" } else { "s" }
+        );
+    }
     let _ = writeln!(
         out,
         "{n} error{} in {file_name}",
@@ -156,13 +202,6 @@ pub fn line_col(source: &str, offset: usize) -> (usize, usize) {
     let line_start = before.rfind('\n').map(|i| i + 1).unwrap_or(0);
     let col = source[line_start..offset].chars().count() + 1;
     (line, col)
-}
-
-/// 1-based column in bytes (used to find the line start).
-fn col_bytes(source: &str, offset: usize) -> usize {
-    let offset = floor_char_boundary(source, offset.min(source.len()));
-    let line_start = source[..offset].rfind('\n').map(|i| i + 1).unwrap_or(0);
-    offset - line_start + 1
 }
 
 fn floor_char_boundary(s: &str, mut i: usize) -> usize {
@@ -226,6 +265,20 @@ mod tests {
             text,
             "error: unknown material kind `neo_hookan`\n --> x.study:2:14\n  |\n2 | material x = neo_hookan\n  |              ^^^^^^^^^^ expected one of: neo_hookean, elastic, rigid\n  = hint: did you mean `neo_hookean`?\n"
         );
+    }
+
+    #[test]
+    fn many_diagnostics_render_the_first_fifty_and_count_the_rest() {
+        let src = "x\n".repeat(200_000);
+        let diags: Vec<Diagnostic> = (0..200_000)
+            .map(|i| Diagnostic::new("bad", Span::new(2 * i, 2 * i + 1)))
+            .collect();
+        let text = render_all(&diags, "f.study", &src);
+        assert_eq!(text.matches("error: bad").count(), 50);
+        assert!(text.contains("\n50 | x\n"), "the 50th is on line 50");
+        assert!(text.ends_with(
+            "... and 199950 more errors (the first 50 are shown)\n200000 errors in f.study\n"
+        ));
     }
 
     #[test]

@@ -399,8 +399,18 @@ fn recover(source: &str, first: Diagnostic) -> Vec<Diagnostic> {
 
 /// Keywords that start a top-level item at the beginning of a line.
 const ITEM_KEYWORDS: &[&str] = &[
-    "study", "specimen", "material", "variant", "load", "mesh", "solver", "sweep", "output",
+    "study",
+    "specimen",
+    "material",
+    "variant",
+    "load",
+    "mesh",
+    "solver",
+    "sweep",
+    "output",
     "claim",
+    "calibrate",
+    "candidate",
 ];
 
 fn starts_item(line: &str) -> bool {
@@ -462,6 +472,12 @@ fn syntax_error(e: pest::error::Error<Rule>, source: &str) -> Diagnostic {
         ErrorVariant::CustomError { message } => message.clone(),
     };
     let mut d = Diagnostic::new("syntax error", Span::new(start, end)).expected(expected.clone());
+    if let Some(c) = source.get(start..).and_then(|r| r.chars().next())
+        && !c.is_ascii()
+    {
+        d.hint = Some(foreign_character(c));
+        return d;
+    }
     if let Some(line) = unclosed_brace_line(source, start) {
         d.hint = Some(format!(
             "the `{{` on line {line} is not closed: is a `}}` missing before this?"
@@ -473,10 +489,37 @@ fn syntax_error(e: pest::error::Error<Rule>, source: &str) -> Diagnostic {
     } else if expected.contains("a value") {
         "a value is a number with a unit (`13.6 MPa`), a vector `(x, y, z)`, a list `[a, b]`, a range `a .. b step s`, a string or a name".into()
     } else {
-        "items are blocks such as `material name = kind { ... }`, or `sweep`, `output` and `claim`"
+        "items are blocks such as `material name = kind { ... }`, or `sweep`, `output`, `claim`, `calibrate` and `candidate`"
             .into()
     });
     d
+}
+
+/// A hint naming a character outside the language (by code point, and
+/// by name for those that copied text brings along) and what to write.
+fn foreign_character(c: char) -> String {
+    let (name, instead) = match c {
+        '\u{2212}' => ("minus sign", Some("-")),
+        '\u{2013}' | '\u{2014}' => ("dash", Some("-")),
+        '\u{201C}' | '\u{201D}' | '\u{201E}' => ("curly double quote", Some("\"")),
+        '\u{2018}' | '\u{2019}' => ("curly single quote", None),
+        '\u{200B}' => ("zero-width space", Some("nothing (delete it)")),
+        '\u{00D7}' => ("multiplication sign", Some("*")),
+        '\u{2026}' => ("ellipsis", Some("..")),
+        _ => ("", None),
+    };
+    let code = format!("U+{:04X}", c as u32);
+    let what = if name.is_empty() {
+        format!("the character `{c}` ({code})")
+    } else {
+        format!("the character `{c}` ({code}, {name})")
+    };
+    match instead {
+        Some(w) => format!("{what} is not part of the language: write {w} instead"),
+        None => format!(
+            "{what} is not part of the language: outside strings and comments a study is plain ASCII"
+        ),
+    }
 }
 
 /// The line of the last `{` still open at byte `pos` (outside strings and comments).

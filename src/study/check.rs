@@ -37,6 +37,7 @@ impl Checker {
     /// Report `name` if a `what` (claim, calibration, ...) of that name was
     /// seen before; remember it.
     fn unique_name(&mut self, seen: &mut BTreeSet<String>, name: &Spanned<String>, what: &str) {
+        self.name_fits(name, what);
         if !seen.insert(name.node.clone()) {
             self.err(
                 Diagnostic::new(format!("duplicate {what} name `{}`", name.node), name.span)
@@ -162,7 +163,7 @@ impl Checker {
             .pop()
             .unwrap_or_else(|| self.defaults("solver"));
 
-        let (name, meta) = match study_block {
+        let (name, meta) = match &study_block {
             Some((e, _)) => {
                 let meta = Meta {
                     title: e.text("title").map(String::from),
@@ -198,15 +199,23 @@ impl Checker {
         let material_names: Vec<&str> = materials.iter().map(|m| m.name.as_str()).collect();
         for s in &specimens {
             for key in ["cartilage", "bone"] {
-                if let Some(m) = s.text(key)
-                    && !material_names.contains(&m)
-                    && !declared.contains(m)
-                {
-                    let span = s.span;
+                let Some(m) = s.text(key) else {
+                    continue;
+                };
+                let span = s.spans.get(key).copied().unwrap_or(s.span);
+                if !material_names.contains(&m) && !declared.contains(m) {
                     self.err(
                         Diagnostic::new(format!("unknown material `{m}`"), span)
                             .expected(format!("`{key}` must name a material defined in the study"))
                             .maybe_hint(did_you_mean(m, material_names.iter().copied())),
+                    );
+                }
+                if key == "cartilage" && materials.iter().any(|x| x.name == m && x.kind == "rigid")
+                {
+                    self.err(
+                        Diagnostic::new(format!("the cartilage of `{}` is rigid", s.name), span)
+                            .expected(format!("`{m}` is a rigid material; the cartilage layer must deform"))
+                            .hint("give the cartilage a neo_hookean or elastic material (rigid bones are the `rigid_bone` variant or field)"),
                     );
                 }
             }
@@ -228,9 +237,11 @@ impl Checker {
         }
         // Compression loads need exactly one of displacement, strain, pressure.
         for l in loads.iter().filter(|l| l.kind == "compression") {
+            // fields written, whether or not their value was accepted (a
+            // refused `pressure = 0 MPa` has its own error)
             let n = ["displacement", "strain", "pressure"]
                 .iter()
-                .filter(|k| l.params.contains_key(**k))
+                .filter(|k| l.spans.contains_key(**k))
                 .count();
             if n != 1 {
                 self.err(
@@ -252,7 +263,7 @@ impl Checker {
             .any(|l| l.params.contains_key("force_bw") || l.params.contains_key("magnitude_bw"))
         {
             for s in &specimens {
-                if s.number("body_weight").is_none() {
+                if s.number("body_weight").is_none() && !s.spans.contains_key("body_weight") {
                     self.err(
                         Diagnostic::new(
                             format!("specimen `{}` has no body weight", s.name),
@@ -290,6 +301,56 @@ impl Checker {
                         .hint("merge the values into one list"),
                 );
             }
+        }
+
+        // The cases the study expands to, counted without making them.
+        let max_cases = study_block
+            .as_ref()
+            .and_then(|(e, _)| e.number("max_cases"))
+            .map_or(schema::DEFAULT_MAX_CASES as u128, |m| m as u128);
+        let mut cases = (specimens.len() as u128)
+            .saturating_mul(variants.len() as u128)
+            .saturating_mul(loads.len() as u128);
+        for sw in &sweeps {
+            let before = cases;
+            cases = cases.saturating_mul(sw.values.len() as u128);
+            if cases > max_cases && before <= max_cases {
+                let mut total = cases;
+                for rest in sweeps.iter().skip_while(|x| !std::ptr::eq(*x, sw)).skip(1) {
+                    total = total.saturating_mul(rest.values.len() as u128);
+                }
+                let limit_at = study_block
+                    .as_ref()
+                    .and_then(|(e, _)| e.spans.get("max_cases").copied());
+                self.err(
+                    Diagnostic::new(
+                        format!("the study expands to {} cases", thousands(total)),
+                        sw.span,
+                    )
+                    .expected(format!(
+                        "at most {} cases{}; this sweep passes the limit",
+                        thousands(max_cases),
+                        if limit_at.is_some() { " (`max_cases`)" } else { "" }
+                    ))
+                    .hint("sweep fewer values, or set `max_cases` in the `study` block if so many cases are intended"),
+                );
+            }
+        }
+        if sweeps.is_empty() && cases > max_cases {
+            let at = study_block
+                .as_ref()
+                .map_or(Span::new(0, 0), |(e, _)| e.span);
+            self.err(
+                Diagnostic::new(
+                    format!("the study expands to {} cases", thousands(cases)),
+                    at,
+                )
+                .expected(format!(
+                    "at most {} cases (`max_cases`)",
+                    thousands(max_cases)
+                ))
+                .hint("raise `max_cases` in the `study` block if so many cases are intended"),
+            );
         }
 
         let mut calibration_names = BTreeSet::new();
@@ -367,6 +428,7 @@ impl Checker {
             kind: keyword.to_string(),
             params,
             span: Span::default(),
+            spans: BTreeMap::new(),
         }
     }
 
@@ -430,12 +492,29 @@ impl Checker {
             },
         };
 
+        if let Some(n) = &b.name {
+            self.name_fits(n, kw);
+        }
         let mut params = BTreeMap::new();
         let mut seen: BTreeMap<&str, Span> = BTreeMap::new();
+        let mut spans: BTreeMap<String, Span> = BTreeMap::new();
         let mut ok = true;
-        for f in &b.fields {
+        for (i, f) in b.fields.iter().enumerate() {
             let Some(fs) = kind.fields.iter().find(|s| s.name == f.key.node) else {
                 let names: Vec<&str> = kind.fields.iter().map(|s| s.name).collect();
+                // `0.5 MPa MPa`: a second unit reads as a bare field
+                if let Some(unit) = self.unit_after_value(b, i) {
+                    self.err(
+                        Diagnostic::new(
+                            format!("a second unit `{}` after `{unit}`", f.key.node),
+                            f.key.span,
+                        )
+                        .expected("one unit per value")
+                        .hint(format!("remove one of the units of `{unit}`")),
+                    );
+                    ok = false;
+                    continue;
+                }
                 self.err(
                     Diagnostic::new(
                         format!(
@@ -463,6 +542,10 @@ impl Checker {
                 ok = false;
                 continue;
             }
+            spans.insert(
+                fs.name.to_string(),
+                f.value.as_ref().map_or(f.key.span, |v| v.span),
+            );
             match self.field_value(f, fs) {
                 Some((key, p)) => {
                     params.insert(key, p);
@@ -490,13 +573,14 @@ impl Checker {
         }
         fill_defaults(&mut params, kind.fields);
         if ok {
-            self.block_rules(kw, &name, kind.name, &params, &seen, block_at);
+            self.block_rules(kw, &name, kind.name, &params, &spans, block_at);
         }
         Some(Entity {
             name,
             kind: kind.name.to_string(),
             params,
             span: block_at,
+            spans,
         })
     }
 
@@ -507,7 +591,7 @@ impl Checker {
         name: &str,
         kind: &str,
         p: &BTreeMap<String, Param>,
-        fields: &BTreeMap<&str, Span>,
+        fields: &BTreeMap<String, Span>,
         at: Span,
     ) {
         if kw == "material" && kind == "neo_hookean" {
@@ -572,7 +656,67 @@ impl Checker {
                         .hint("the direction is normalised, so any length will do"),
                 );
             }
+            if let Some(Param::Vector(f, _)) = p.get("force").or(p.get("force_bw"))
+                && f.iter().map(|x| x * x).sum::<f64>() == 0.0
+            {
+                self.err(
+                    Diagnostic::new(
+                        format!("load `{name}` has a zero force"),
+                        fields.get("force").copied().unwrap_or(at),
+                    )
+                    .expected("expected a force of non-zero magnitude")
+                    .hint("a joint under no load has no contact to compute"),
+                );
+            }
         }
+        if kw == "load"
+            && kind == "compression"
+            && let Some(e) = p.get("strain").and_then(Param::number)
+            && !(e > 0.0 && e < 1.0)
+        {
+            self.err(
+                Diagnostic::new(
+                    format!("`strain` is {} %", units::format_number(e * 100.0)),
+                    fields.get("strain").copied().unwrap_or(at),
+                )
+                .expected("expected a compressive strain above 0 % and below 100 %")
+                .hint("the nominal strain shortens the block by that fraction of its height: 100 % would flatten it"),
+            );
+        }
+    }
+
+    /// Refuse a name too long to make file names of.
+    fn name_fits(&mut self, name: &Spanned<String>, what: &str) {
+        let n = name.node.chars().count();
+        if n > schema::MAX_NAME_CHARS {
+            let short: String = name.node.chars().take(12).collect();
+            self.err(
+                Diagnostic::new(
+                    format!("the {what} name `{short}...` is {n} characters long"),
+                    name.span,
+                )
+                .expected(format!("at most {} characters", schema::MAX_NAME_CHARS))
+                .hint("names make the file names of runs, figures and ParaView files: shorten it"),
+            );
+        }
+    }
+
+    /// The value before field `i` of a block, when field `i` is a bare
+    /// word that is a unit written on the same line right after it (a
+    /// doubled unit, `0.5 MPa MPa`): that value's text.
+    fn unit_after_value(&self, b: &ast::Block, i: usize) -> Option<String> {
+        let f = &b.fields[i];
+        if f.value.is_some() || !units::unit_names().any(|u| u == f.key.node) {
+            return None;
+        }
+        let prev = b.fields.get(i.checked_sub(1)?)?;
+        let v = prev.value.as_ref()?;
+        let (Value::Quantity(QuantityLit { unit: Some(_), .. }) | Value::Vector(_, Some(_))) =
+            &v.node
+        else {
+            return None;
+        };
+        (v.span.end <= f.key.span.start).then(|| spaced_value(&v.node))
     }
 
     /// Does the hollow femoral shell reach past the cartilage cap
@@ -819,6 +963,14 @@ impl Checker {
                             want.example_units()
                         ))
                         .maybe_hint(did_you_mean(&u, units::unit_names())),
+                );
+                None
+            }
+            Err(UnitError::NoBodyWeight) => {
+                self.err(
+                    Diagnostic::new("`%BW` is not available here", span)
+                        .expected("expected a force in N or kN")
+                        .hint("%BW works in a load's `force` or `magnitude`, taken of each specimen's `body_weight`"),
                 );
                 None
             }
@@ -1921,6 +2073,36 @@ impl Checker {
 }
 
 /// A quantity as written, with a space before its unit.
+/// `6000000` as `6,000,000`.
+fn thousands(n: u128) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// A written quantity or vector as text (`0.5 MPa`, `(0, 0, 1) N`).
+fn spaced_value(v: &Value) -> String {
+    match v {
+        Value::Quantity(q) => spaced(q),
+        Value::Vector(nums, unit) => format!(
+            "({}){}",
+            nums.iter()
+                .map(|n| n.text.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            unit.as_ref()
+                .map_or(String::new(), |u| format!(" {}", u.node))
+        ),
+        _ => String::new(),
+    }
+}
+
 fn spaced(q: &QuantityLit) -> String {
     match &q.unit {
         Some(u) => format!("{} {}", q.number.text, u.node),

@@ -45,6 +45,11 @@ pub struct Entity {
     /// Where the block was written.
     #[serde(skip)]
     pub span: Span,
+    /// Where each written field's value is (its key for a bare flag), by
+    /// field name, including fields whose value was refused; defaults
+    /// have none.
+    #[serde(skip)]
+    pub spans: BTreeMap<String, Span>,
 }
 
 impl Entity {
@@ -118,6 +123,19 @@ pub struct Study {
 }
 
 impl Study {
+    /// How many cases the study expands to (specimens × variants × loads
+    /// × every sweep's values), counted without making them; saturates
+    /// at `u128::MAX`.
+    pub fn case_count(&self) -> u128 {
+        let mut n = (self.specimens.len() as u128)
+            .saturating_mul(self.variants.len() as u128)
+            .saturating_mul(self.loads.len() as u128);
+        for s in &self.sweeps {
+            n = n.saturating_mul(s.values.len() as u128);
+        }
+        n
+    }
+
     /// A copy with the parameters at `targets` set to `values` (SI). An
     /// entity `*` sets the field on every entity of the collection whose
     /// kind has it as a number of the target's dimension. Calibrations and candidates are dropped: the copy is

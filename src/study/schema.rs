@@ -286,6 +286,16 @@ const OFFSET: Bounds = Bounds {
     hint: "the hole's medio-lateral offset from the condyle centre line, +x (0 mm by default); the hole must stay on the condyle",
 };
 
+/// The most cases a study may expand to unless its `study` block sets
+/// `max_cases`: `check` refuses more, counting without making them.
+pub const DEFAULT_MAX_CASES: u64 = 100_000;
+
+/// The longest name (of a study, specimen, variant, load, claim,
+/// calibration or candidate), in characters: names make file and folder
+/// names (a case's ParaView file joins three of them), which most
+/// filesystems limit to 255 bytes.
+pub const MAX_NAME_CHARS: usize = 64;
+
 /// One millimetre in metres (lengths are stored in SI).
 const MM: f64 = 1e-3;
 
@@ -376,6 +386,7 @@ pub const BLOCKS: &[BlockSpec] = &[
                 opt("reference", Text),
                 opt("doi", Text),
                 opt("notes", Text),
+                def("max_cases", Integer, DEFAULT_MAX_CASES as f64),
             ],
         }],
     },
@@ -606,7 +617,7 @@ pub fn keywords() -> impl Iterator<Item = &'static str> {
     BLOCKS
         .iter()
         .map(|b| b.keyword)
-        .chain(["sweep", "output", "claim"])
+        .chain(["sweep", "output", "claim", "calibrate", "candidate"])
 }
 
 /// The specimen kinds a variant or load kind applies to.
