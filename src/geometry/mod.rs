@@ -32,6 +32,7 @@ pub mod region;
 pub mod rng;
 pub mod sh;
 pub mod surface;
+pub mod trimesh;
 pub mod variant;
 
 /// A closed range of one geometry parameter, in that parameter's own units
