@@ -44,11 +44,22 @@ pub enum Command {
         /// Folder for run logs (a `<study>/` folder is made inside).
         #[arg(long, default_value = "runs")]
         runs_dir: PathBuf,
+        /// Print the metrics table in one piece, however wide (by default
+        /// it is split to fit 100 columns).
+        #[arg(long)]
+        wide: bool,
     },
-    /// Print the summary and metrics table of a run log.
+    /// Print the summary and metrics table of a run log (read as far as
+    /// it is intact).
     Show {
         /// An `.mcap` file written by `arthro run`.
         file: PathBuf,
+        /// Print the metrics table in one piece, however wide.
+        #[arg(long)]
+        wide: bool,
+        /// Print the summary as JSON (metrics in SI units), for machines.
+        #[arg(long)]
+        json: bool,
     },
     /// Inspect or clean the cache.
     Cache {
@@ -202,8 +213,9 @@ fn dispatch(cli: Cli) -> Result<ExitCode, String> {
             file,
             run,
             runs_dir,
-        } => run_study(&file, &run, &runs_dir),
-        Command::Show { file } => show(&file),
+            wide,
+        } => run_study(&file, &run, &runs_dir, wide),
+        Command::Show { file, wide, json } => show(&file, wide, json),
         Command::Cache { action, cache_dir } => cache(action, &cache_dir),
         Command::Export {
             file,
@@ -336,7 +348,12 @@ fn now_unix() -> f64 {
         .map_or(0.0, |d| d.as_secs_f64())
 }
 
-fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, String> {
+/// The width tables are fitted to: [`report::WIDTH`], or none with `--wide`.
+fn width(wide: bool) -> Option<usize> {
+    (!wide).then_some(report::WIDTH)
+}
+
+fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path, wide: bool) -> Result<ExitCode, String> {
     let (source, s) = load(file)?;
     let opts = args.options();
     let started = now_unix();
@@ -353,7 +370,10 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
         .map(|c| (c.case.name.clone(), c.metrics()))
         .collect();
     println!("study `{}`: {} cases", s.name, report.cases.len());
-    print!("{}", report::metrics_table(&rows, &outputs));
+    print!(
+        "{}",
+        report::metrics_table_fit(&rows, &outputs, width(wide))
+    );
     let mut failed = false;
     for c in &report.cases {
         for st in &c.stages {
@@ -364,11 +384,14 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path) -> Result<ExitCode, S
         }
     }
     for note in unavailable_notes(&s) {
-        println!("— {note}");
+        print!("{}", report::wrap(&format!("— {note}\n"), width(wide)));
     }
     if !verdicts.is_empty() {
         println!();
-        print!("{}", report::claims_table(&verdicts));
+        print!(
+            "{}",
+            report::wrap(&report::claims_table(&verdicts), width(wide))
+        );
     }
     let counts = report.counts();
     let summary: Vec<String> = counts.iter().map(|(k, v)| format!("{v} {k}")).collect();
@@ -642,21 +665,19 @@ fn paraview_outputs(
     }
 }
 
-fn show(file: &Path) -> Result<ExitCode, String> {
-    let messages = record::read_mcap(file).map_err(|e| format!("error: {e}"))?;
+fn show(file: &Path, wide: bool, json: bool) -> Result<ExitCode, String> {
+    let (messages, truncated) = record::read_log(file).map_err(|e| format!("error: {e}"))?;
+    if let Some(t) = &truncated {
+        eprintln!("warning: {}: {t}", file.display());
+    }
     let mut rows = Vec::new();
     let mut columns: Vec<String> = Vec::new();
     let mut claims_out = Vec::new();
+    let mut source = serde_json::Value::Null;
+    let mut timing = serde_json::Value::Null;
     for m in &messages {
         match m.topic.as_str() {
-            "/study/source" => {
-                println!(
-                    "study `{}` from {} (arthro {})",
-                    m.body["study"].as_str().unwrap_or("?"),
-                    m.body["file"].as_str().unwrap_or("?"),
-                    m.body["arthro_version"].as_str().unwrap_or("?")
-                );
-            }
+            "/study/source" => source = m.body.clone(),
             "/metrics" => {
                 if let Ok(lm) = serde_json::from_value::<record::LoggedMetrics>(m.body.clone()) {
                     for k in lm.metrics.keys() {
@@ -672,26 +693,71 @@ fn show(file: &Path) -> Result<ExitCode, String> {
                     claims_out.push(c);
                 }
             }
-            "/run/timing" => {
-                println!(
-                    "run: {:.2} s on {} threads; stages {}",
-                    m.body["seconds"].as_f64().unwrap_or(0.0),
-                    m.body["jobs"].as_u64().unwrap_or(0),
-                    m.body["counts"]
-                );
-            }
+            "/run/timing" => timing = m.body.clone(),
             _ => {}
         }
+    }
+    if json {
+        let text = |k: &str| source[k].clone();
+        let doc = serde_json::json!({
+            "log": file.to_string_lossy(),
+            "study": text("study"),
+            "file": text("file"),
+            "arthro_version": text("arthro_version"),
+            "run": timing,
+            "cases": rows.iter().map(|(case, metrics)| serde_json::json!({"case": case, "metrics": metrics})).collect::<Vec<_>>(),
+            "claims": claims_out,
+            "units": "SI (m, N, Pa, m², radians)",
+            "truncated": truncated.as_ref().map(|t| serde_json::json!({
+                "intact_bytes": t.intact_bytes,
+                "total_bytes": t.total_bytes,
+                "messages": t.messages,
+            })),
+        });
+        let text = serde_json::to_string_pretty(&doc).map_err(|e| format!("error: {e}"))?;
+        println!("{text}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    let w = width(wide);
+    if !source.is_null() {
+        print!(
+            "{}",
+            report::wrap(
+                &format!(
+                    "study `{}` from {} (arthro {})\n",
+                    source["study"].as_str().unwrap_or("?"),
+                    source["file"].as_str().unwrap_or("?"),
+                    source["arthro_version"].as_str().unwrap_or("?")
+                ),
+                w
+            )
+        );
+    }
+    if !timing.is_null() {
+        let counts: Vec<String> = timing["counts"]
+            .as_object()
+            .map(|o| {
+                o.iter()
+                    .map(|(k, v)| format!("{} {k}", v.as_u64().unwrap_or(0)))
+                    .collect()
+            })
+            .unwrap_or_default();
+        println!(
+            "run: {:.2} s on {} threads; stages: {}",
+            timing["seconds"].as_f64().unwrap_or(0.0),
+            timing["jobs"].as_u64().unwrap_or(0),
+            counts.join(", ")
+        );
     }
     let order: Vec<String> = measure::METRICS
         .iter()
         .map(|m| m.name.to_string())
         .filter(|n| columns.contains(n))
         .collect();
-    print!("{}", report::metrics_table(&rows, &order));
+    print!("{}", report::metrics_table_fit(&rows, &order, w));
     if !claims_out.is_empty() {
         println!();
-        print!("{}", report::claims_table(&claims_out));
+        print!("{}", report::wrap(&report::claims_table(&claims_out), w));
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -772,8 +838,12 @@ fn export(
     let opts = args.options();
     let mut written = Vec::new();
     if let Some(dir) = vtu {
-        written
-            .extend(runner::export::export_vtu(&s, &opts, dir).map_err(|e| format!("error: {e}"))?);
+        let (files, skipped) =
+            runner::export::export_vtu(&s, &opts, dir).map_err(|e| format!("error: {e}"))?;
+        written.extend(files);
+        for (case, why) in skipped {
+            eprintln!("skipped {case} (vtu): {why}");
+        }
     }
     if let Some(dir) = inp {
         let (files, skipped) =

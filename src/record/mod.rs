@@ -308,6 +308,191 @@ pub fn read_mcap(path: &Path) -> Result<Vec<LoggedMessage>, RecordError> {
     Ok(out)
 }
 
+/// How much of a truncated log could not be read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Truncation {
+    /// Bytes read in whole records or messages.
+    pub intact_bytes: u64,
+    /// The file's size.
+    pub total_bytes: u64,
+    /// Messages read.
+    pub messages: usize,
+}
+
+impl std::fmt::Display for Truncation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let lost = self.total_bytes.saturating_sub(self.intact_bytes);
+        write!(
+            f,
+            "the log is truncated: {} messages read from its first {} bytes; the rest ({} bytes of {}, {:.0} %, the end of the run) is lost",
+            self.messages,
+            self.intact_bytes,
+            lost,
+            self.total_bytes,
+            100.0 * lost as f64 / self.total_bytes.max(1) as f64
+        )
+    }
+}
+
+/// Read a run log as far as it is intact: every message of a whole log,
+/// or, of a log cut short (a full disk, a killed copy), the messages
+/// before the cut, with how much was lost. Only a file that is not an
+/// MCAP log at all, or a reserved log not written yet, is an error.
+pub fn read_log(path: &Path) -> Result<(Vec<LoggedMessage>, Option<Truncation>), RecordError> {
+    match read_mcap(path) {
+        Ok(m) => return Ok((m, None)),
+        Err(RecordError::Mcap { .. }) => {}
+        Err(e) => return Err(e),
+    }
+    let bytes = std::fs::read(path).map_err(|source| RecordError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut r = LinearRead::default();
+    let intact = r.records(&bytes).ok_or_else(|| RecordError::Mcap {
+        path: path.to_path_buf(),
+        message: "not an MCAP file (no MCAP magic at its start)".into(),
+    })?;
+    let mut out = Vec::with_capacity(r.messages.len());
+    for (topic, log_time, data) in r.messages {
+        let body = serde_json::from_slice(&data).map_err(|e| RecordError::Json {
+            path: path.to_path_buf(),
+            topic: topic.clone(),
+            message: e.to_string(),
+        })?;
+        out.push(LoggedMessage {
+            topic,
+            log_time,
+            body,
+        });
+    }
+    let t = Truncation {
+        intact_bytes: intact as u64,
+        total_bytes: bytes.len() as u64,
+        messages: out.len(),
+    };
+    Ok((out, Some(t)))
+}
+
+/// A forgiving linear walk over MCAP records, for logs whose end is
+/// missing: whole top-level records, then the whole records inside a
+/// chunk cut short (chunks are written uncompressed).
+#[derive(Default)]
+struct LinearRead {
+    topics: BTreeMap<u16, String>,
+    messages: Vec<(String, u64, Vec<u8>)>,
+}
+
+impl LinearRead {
+    const MAGIC: &'static [u8] = b"\x89MCAP0\r\n";
+
+    /// Walk `bytes`; the number of bytes read in whole records, or
+    /// `None` without the MCAP magic.
+    fn records(&mut self, bytes: &[u8]) -> Option<usize> {
+        if !bytes.starts_with(Self::MAGIC) {
+            return None;
+        }
+        let mut at = Self::MAGIC.len();
+        loop {
+            let Some(head) = bytes.get(at..at + 9) else {
+                return Some(at);
+            };
+            let op = head[0];
+            let len = u64::from_le_bytes(head[1..9].try_into().expect("8 bytes")) as usize;
+            let body_at = at + 9;
+            match bytes.get(body_at..body_at.saturating_add(len)) {
+                Some(body) => {
+                    match mcap::read::parse_record(op, body) {
+                        Ok(rec) => {
+                            if !self.record(rec) {
+                                return Some(body_at + len);
+                            }
+                        }
+                        Err(_) => return Some(at),
+                    }
+                    at = body_at + len;
+                }
+                None => {
+                    // the record the file ends in: a chunk's leading records
+                    // may be whole
+                    let body = &bytes[body_at.min(bytes.len())..];
+                    return Some(if op == 0x06 {
+                        body_at + self.partial_chunk(body)
+                    } else {
+                        at
+                    });
+                }
+            }
+        }
+    }
+
+    /// Take one record; false at the end of the data section.
+    fn record(&mut self, rec: mcap::records::Record<'_>) -> bool {
+        use mcap::records::Record;
+        match rec {
+            Record::Channel(c) => {
+                self.topics.insert(c.id, c.topic);
+            }
+            Record::Message { header, data } => {
+                let topic = self
+                    .topics
+                    .get(&header.channel_id)
+                    .cloned()
+                    .unwrap_or_default();
+                self.messages
+                    .push((topic, header.log_time, data.into_owned()));
+            }
+            Record::Chunk { header, data } => {
+                if let Ok(inner) = mcap::read::ChunkReader::new(header, &data) {
+                    for r in inner {
+                        match r {
+                            Ok(r) => {
+                                self.record(r);
+                            }
+                            Err(_) => break,
+                        }
+                    }
+                }
+            }
+            Record::DataEnd(_) | Record::Footer(_) => return false,
+            _ => {}
+        }
+        true
+    }
+
+    /// The whole records at the start of a chunk's body cut short; the
+    /// bytes of the body they take up (with the chunk's header).
+    fn partial_chunk(&mut self, body: &[u8]) -> usize {
+        // start and end time, uncompressed size, crc, compression, records length
+        let Some(clen) = body.get(28..32) else {
+            return 0;
+        };
+        let clen = u32::from_le_bytes(clen.try_into().expect("4 bytes")) as usize;
+        let compression = body.get(32..32 + clen);
+        let records_at = 32 + clen + 8;
+        if compression != Some(b"".as_slice()) || body.len() < records_at {
+            return 0;
+        }
+        let mut at = records_at;
+        loop {
+            let Some(head) = body.get(at..at + 9) else {
+                return at;
+            };
+            let len = u64::from_le_bytes(head[1..9].try_into().expect("8 bytes")) as usize;
+            let Some(inner) = body.get(at + 9..(at + 9).saturating_add(len)) else {
+                return at;
+            };
+            match mcap::read::parse_record(head[0], inner) {
+                Ok(r) => {
+                    self.record(r);
+                }
+                Err(_) => return at,
+            }
+            at += 9 + len;
+        }
+    }
+}
+
 /// The owner named by a reservation's marker, if `bytes` are one.
 pub fn reserved_by(bytes: &[u8]) -> Option<String> {
     let text = std::str::from_utf8(bytes).ok()?;
@@ -618,6 +803,43 @@ mod tests {
             ["20261212T103000Z-2-peak.png", "20261212T103000Z-2.mcap"]
         );
         assert_eq!(read_mcap(&log).unwrap().len(), 1);
+    }
+
+    #[test]
+    fn a_truncated_log_is_read_as_far_as_it_is_intact() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.mcap");
+        let msgs: Vec<(String, Value)> = (0..200)
+            .map(|i| {
+                (
+                    if i % 2 == 0 { "/metrics" } else { "/claims" }.to_string(),
+                    json!({"case": format!("c{i}"), "metrics": {"x": i}}),
+                )
+            })
+            .collect();
+        write_mcap(&path, &msgs).unwrap();
+        let whole = std::fs::read(&path).unwrap();
+        let (all, cut) = read_log(&path).unwrap();
+        assert_eq!((all.len(), cut), (200, None));
+        for keep in [whole.len() * 2 / 3, whole.len() / 3] {
+            std::fs::write(&path, &whole[..keep]).unwrap();
+            assert!(
+                read_mcap(&path).is_err(),
+                "a cut log fails the strict reader"
+            );
+            let (got, cut) = read_log(&path).unwrap();
+            let cut = cut.expect("reported as truncated");
+            assert!(got.len() > 10 && got.len() < 200, "{} messages", got.len());
+            assert_eq!(cut.messages, got.len());
+            assert_eq!(cut.total_bytes, keep as u64);
+            assert!(cut.intact_bytes <= keep as u64 && cut.intact_bytes > 0);
+            for (g, (topic, body)) in got.iter().zip(&msgs) {
+                assert_eq!((&g.topic, &g.body), (topic, body));
+            }
+            assert!(cut.to_string().contains("is lost"), "{cut}");
+        }
+        std::fs::write(&path, b"not a log").unwrap();
+        assert!(read_log(&path).is_err());
     }
 
     #[test]

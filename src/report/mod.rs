@@ -44,6 +44,90 @@ pub fn metrics_table(rows: &[(String, Metrics)], columns: &[String]) -> String {
     render(&table)
 }
 
+/// The width, in characters, that `run` and `show` fit their tables and
+/// lines to unless asked for everything (`--wide`).
+pub const WIDTH: usize = 100;
+
+/// [`metrics_table`] fitted to `width` characters (`None`: one table,
+/// however wide): the metric columns are split into as many tables as
+/// needed, each starting with the case column.
+pub fn metrics_table_fit(
+    rows: &[(String, Metrics)],
+    columns: &[String],
+    width: Option<usize>,
+) -> String {
+    let Some(width) = width else {
+        return metrics_table(rows, columns);
+    };
+    let full = metrics_table(rows, &[]);
+    let case_w = full.lines().next().map_or(4, |l| l.chars().count());
+    let mut groups: Vec<Vec<String>> = Vec::new();
+    let mut used = case_w;
+    for c in columns {
+        let one = metrics_table(rows, std::slice::from_ref(c));
+        let col_w = one.lines().map(|l| l.chars().count()).max().unwrap_or(0) - case_w;
+        match groups.last_mut() {
+            Some(g) if used + col_w <= width => {
+                g.push(c.clone());
+                used += col_w;
+            }
+            _ => {
+                groups.push(vec![c.clone()]);
+                used = case_w + col_w;
+            }
+        }
+    }
+    if groups.is_empty() {
+        return full;
+    }
+    groups
+        .iter()
+        .map(|g| metrics_table(rows, g))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Wrap every line of `text` longer than `width` characters at spaces;
+/// continuation lines are indented four more than the line they continue.
+/// `None` leaves the text as it is.
+pub fn wrap(text: &str, width: Option<usize>) -> String {
+    let Some(width) = width else {
+        return text.to_string();
+    };
+    let mut out = String::new();
+    for line in text.split_inclusive('\n') {
+        let (body, nl) = match line.strip_suffix('\n') {
+            Some(b) => (b, "\n"),
+            None => (line, ""),
+        };
+        if body.chars().count() <= width {
+            out.push_str(line);
+            continue;
+        }
+        let lead = body.len() - body.trim_start().len();
+        let indent = " ".repeat(lead + 4);
+        let mut current = body[..lead].to_string();
+        let mut fresh = true;
+        for word in body[lead..].split(' ') {
+            let need = current.chars().count() + usize::from(!fresh) + word.chars().count();
+            if !fresh && need > width {
+                out.push_str(current.trim_end());
+                out.push('\n');
+                current = indent.clone();
+                fresh = true;
+            }
+            if !fresh {
+                current.push(' ');
+            }
+            current.push_str(word);
+            fresh = false;
+        }
+        out.push_str(current.trim_end());
+        out.push_str(nl);
+    }
+    out
+}
+
 /// The claims with their verdicts, and the numbers behind each.
 pub fn claims_table(claims: &[ClaimOutcome]) -> String {
     let mut out = String::new();
@@ -207,4 +291,45 @@ pub fn render(table: &[Vec<String>]) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tables_split_into_groups_that_fit_and_lines_wrap() {
+        let columns: Vec<String> = [
+            "reaction_force",
+            "top_displacement",
+            "apparent_stiffness",
+            "max_volume_change",
+            "newton_iterations",
+            "elements",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let m: Metrics = columns.iter().map(|c| (c.clone(), 1.5)).collect();
+        let rows = vec![("unconfined/strain10".to_string(), m)];
+        let wide = metrics_table_fit(&rows, &columns, None);
+        assert!(wide.lines().any(|l| l.chars().count() > 100));
+        let fit = metrics_table_fit(&rows, &columns, Some(100));
+        assert!(fit.lines().all(|l| l.chars().count() <= 100), "{fit}");
+        for c in &columns {
+            assert_eq!(fit.matches(c.as_str()).count(), 1, "{c}: {fit}");
+        }
+        // several tables, each with the case column
+        let tables = fit.matches("unconfined/strain10").count();
+        assert!(tables >= 2 && fit.matches("case ").count() == tables, "{fit}");
+        let long = format!("    ok   {} end\n", "word ".repeat(40));
+        let w = wrap(&long, Some(50));
+        assert!(w.lines().all(|l| l.chars().count() <= 50), "{w}");
+        assert!(w.lines().skip(1).all(|l| l.starts_with("        ")), "{w}");
+        assert_eq!(
+            w.split_whitespace().count(),
+            long.split_whitespace().count()
+        );
+        assert_eq!(wrap(&long, None), long);
+    }
 }

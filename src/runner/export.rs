@@ -112,35 +112,44 @@ fn write_whole(dir: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf, String> 
 
 /// Write the mesh of every selected case as VTU, one file per distinct
 /// mesh, named after the first case's variant. Runs the study's cases up to
-/// their meshes first (from the cache where it can).
-pub fn export_vtu(study: &Study, opts: &RunOptions, dir: &Path) -> Result<Vec<PathBuf>, String> {
+/// their meshes first (from the cache where it can). Returns the files and
+/// the cases without a mesh to write, with the reason (knee cases are
+/// meshed inside their solve); the folder is made only when there is a
+/// file to write.
+pub fn export_vtu(
+    study: &Study,
+    opts: &RunOptions,
+    dir: &Path,
+) -> Result<(Vec<PathBuf>, Vec<Skipped>), String> {
     let report = super::run(study, &MeshesOnly, opts).map_err(|e| e.to_string())?;
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut written = Vec::new();
+    let mut skipped = Vec::new();
     let mut done = BTreeSet::new();
     for c in &report.cases {
-        let Some(rec) = c.stages.iter().find(|s| s.stage == Stage::Mesh) else {
-            continue;
-        };
-        let Some(key) = rec.key else { continue };
-        if !done.insert(key) {
+        let key = c
+            .stages
+            .iter()
+            .find(|s| s.stage == Stage::Mesh)
+            .and_then(|s| s.key);
+        if let Some(key) = key
+            && !done.insert(key)
+        {
             continue;
         }
         let Some(hex) = case_mesh(&report, c)? else {
-            return Err(format!(
-                "mesh of {} was not produced: {:?}",
-                c.case.name, rec.status
-            ));
+            skipped.push((c.case.name.clone(), no_mesh_reason(c)));
+            continue;
         };
         let mut buf = Vec::new();
         crate::mesh::vtu::write_vtu(&mut buf, &hex, &[], &[]).map_err(|e| e.to_string())?;
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         written.push(write_whole(
             dir,
             &format!("{}.vtu", c.case.variant.name),
             &buf,
         )?);
     }
-    Ok(written)
+    Ok((written, skipped))
 }
 
 /// Penalty of the exported hip decks, in multiples of arthro's ε: CalculiX
