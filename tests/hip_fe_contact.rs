@@ -48,6 +48,12 @@ fn hip_fe_contact_case() {
     if let Ok(v) = std::env::var("HIPFE_DESCENT") {
         recipe.settings.descent_fallback = v == "1";
     }
+    if let Ok(v) = std::env::var("HIPFE_MIDTOL") {
+        recipe.settings.intermediate_tolerance = Some(v.parse().unwrap());
+    }
+    if let Ok(v) = std::env::var("HIPFE_PROJECTED") {
+        recipe.settings.projected_newton = v == "1";
+    }
     if let Ok(v) = std::env::var("HIPFE_STEP") {
         recipe.settings.initial_step = v.parse().unwrap();
     }

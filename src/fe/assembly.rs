@@ -362,6 +362,9 @@ pub(crate) struct Assembler<'m> {
     pub map: DofMap,
     pub elems: Vec<ElemRef>,
     pub pattern: Option<Pattern>,
+    /// Project every element and contribution block of the tangent onto
+    /// the positive semidefinite cone ([`super::kernel::project_psd`]).
+    pub project_psd: bool,
     chunk: usize,
 }
 
@@ -425,6 +428,7 @@ impl<'m> Assembler<'m> {
             map,
             elems,
             pattern: None,
+            project_psd: false,
             chunk: chunk.max(1),
         })
     }
@@ -682,7 +686,7 @@ impl<'m> Assembler<'m> {
                     let e = &this.elems[li];
                     let blk = &model.blocks[e.block];
                     let (x0, x) = state.element_coords(model, &e.conn);
-                    let out = hex8(&x0, &x, &blk.material, blk.formulation, e.scale, want_k)
+                    let mut out = hex8(&x0, &x, &blk.material, blk.formulation, e.scale, want_k)
                         .map_err(|err| match err {
                             FeError::InvertedElement { jacobian, .. } => FeError::InvertedElement {
                                 element: e.global,
@@ -690,6 +694,9 @@ impl<'m> Assembler<'m> {
                             },
                             other => other,
                         })?;
+                    if want_k && this.project_psd {
+                        super::kernel::project_psd(&mut out.k, 24);
+                    }
                     let upper = if want_k {
                         this.transform(
                             state,
@@ -847,7 +854,13 @@ impl<'m> Assembler<'m> {
                         "contribution block with inconsistent size or dof index".into(),
                     ));
                 }
-                let upper = self.transform(state, &blk.dofs, &blk.matrix, self.group_eqs(group));
+                let upper = if self.project_psd {
+                    let mut mtx = blk.matrix.clone();
+                    super::kernel::project_psd(&mut mtx, m);
+                    self.transform(state, &blk.dofs, &mtx, self.group_eqs(group))
+                } else {
+                    self.transform(state, &blk.dofs, &blk.matrix, self.group_eqs(group))
+                };
                 self.scatter(group, &upper);
                 group += 1;
             }

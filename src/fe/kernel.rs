@@ -158,13 +158,15 @@ pub fn hex8(
             }
         }
         if want_k {
-            // B_a (6×3), engineering shear rows
-            let mut b = [[[0.0; 3]; 6]; 8];
+            // material part Bᵀ D B (B: 6×24, engineering shear rows) and
+            // geometric part ∇₀N_a·S∇₀N_b δ_ij, upper triangle only (the
+            // tangent is symmetric; the lower one is mirrored at the end)
+            let mut bm = [[0.0f64; 24]; 6];
             for a in 0..8 {
                 let gr = g.grad0[a];
                 for (q, &(ii, jj)) in VOIGT.iter().enumerate() {
                     for kk in 0..3 {
-                        b[a][q][kk] = if ii == jj {
+                        bm[q][3 * a + kk] = if ii == jj {
                             fm[(kk, ii)] * gr[ii]
                         } else {
                             fm[(kk, ii)] * gr[jj] + fm[(kk, jj)] * gr[ii]
@@ -172,25 +174,41 @@ pub fn hex8(
                     }
                 }
             }
-            for bn in 0..8 {
-                // DB_b
-                let mut db = [[0.0; 3]; 6];
-                for q in 0..6 {
-                    for j in 0..3 {
-                        db[q][j] = (0..6).map(|r| d[(q, r)] * b[bn][r][j]).sum();
+            let mut db = [[0.0f64; 24]; 6];
+            for q in 0..6 {
+                for r in 0..6 {
+                    let dqr = d[(q, r)] * g.wdet;
+                    if dqr != 0.0 {
+                        for c in 0..24 {
+                            db[q][c] += dqr * bm[r][c];
+                        }
                     }
                 }
-                let sgb = s * Vector3::from(g.grad0[bn]);
-                for a in 0..8 {
-                    let geo: f64 = (0..3).map(|ii| g.grad0[a][ii] * sgb[ii]).sum();
+            }
+            for r in 0..24 {
+                let row = &mut k[r * 24..r * 24 + 24];
+                for q in 0..6 {
+                    let b = bm[q][r];
+                    if b != 0.0 {
+                        for c in r..24 {
+                            row[c] += b * db[q][c];
+                        }
+                    }
+                }
+            }
+            let mut sg = [[0.0f64; 3]; 8];
+            for (b, sgb) in sg.iter_mut().enumerate() {
+                let v = s * Vector3::from(g.grad0[b]);
+                *sgb = [v[0] * g.wdet, v[1] * g.wdet, v[2] * g.wdet];
+            }
+            for a in 0..8 {
+                for bn in a..8 {
+                    let geo: f64 = (0..3).map(|ii| g.grad0[a][ii] * sg[bn][ii]).sum();
                     for i in 0..3 {
-                        let row = (3 * a + i) * 24 + 3 * bn;
-                        for j in 0..3 {
-                            let mut v: f64 = (0..6).map(|q| b[a][q][i] * db[q][j]).sum();
-                            if i == j {
-                                v += geo;
-                            }
-                            k[row + j] += g.wdet * v;
+                        let r = 3 * a + i;
+                        let c = 3 * bn + i;
+                        if c >= r {
+                            k[r * 24 + c] += geo;
                         }
                     }
                 }
@@ -207,17 +225,23 @@ pub fn hex8(
         if want_k {
             let c1 = upp / vol0;
             for r in 0..24 {
-                for c in 0..24 {
-                    k[r * 24 + c] += c1 * dv[r] * dv[c];
+                let cr = c1 * dv[r];
+                for c in r..24 {
+                    k[r * 24 + c] += cr * dv[c];
                 }
             }
             for (ga, jw) in spatial.iter() {
+                let w = up * jw;
                 for a in 0..8 {
-                    for bn in 0..8 {
+                    for bn in a..8 {
                         for i in 0..3 {
+                            let r = 3 * a + i;
                             for j in 0..3 {
-                                k[(3 * a + i) * 24 + 3 * bn + j] +=
-                                    up * jw * (ga[a][i] * ga[bn][j] - ga[a][j] * ga[bn][i]);
+                                let c = 3 * bn + j;
+                                if c >= r {
+                                    k[r * 24 + c] +=
+                                        w * (ga[a][i] * ga[bn][j] - ga[a][j] * ga[bn][i]);
+                                }
                             }
                         }
                     }
@@ -225,7 +249,62 @@ pub fn hex8(
             }
         }
     }
+    if want_k {
+        for r in 1..24 {
+            for c in 0..r {
+                k[r * 24 + c] = k[c * 24 + r];
+            }
+        }
+    }
     Ok(HexOutput { f, k, energy })
+}
+
+/// Projects the symmetric row-major `m`×`m` matrix `k` onto the positive
+/// semidefinite cone (negative eigenvalues set to zero), for a projected
+/// Newton step: a sum of such blocks is positive semidefinite, so with the
+/// boundary conditions the assembled tangent is positive definite, its
+/// Cholesky factorisation exists and −K⁻¹R descends the energy.
+pub fn project_psd(k: &mut [f64], m: usize) {
+    if m == 24 {
+        project_24(k);
+        return;
+    }
+    let a = nalgebra::DMatrix::from_row_slice(m, m, k);
+    let a = 0.5 * (&a + a.transpose());
+    let eig = nalgebra::SymmetricEigen::new(a);
+    if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
+        return;
+    }
+    let q = &eig.eigenvectors;
+    let lam = eig.eigenvalues.map(|l| l.max(0.0));
+    let p = q * nalgebra::DMatrix::from_diagonal(&lam) * q.transpose();
+    for r in 0..m {
+        for c in 0..m {
+            k[r * m + c] = p[(r, c)];
+        }
+    }
+}
+
+/// [`project_psd`] of the element tangent's size, on the stack.
+fn project_24(k: &mut [f64]) {
+    const M: usize = 24;
+    let a = nalgebra::SMatrix::<f64, M, M>::from_row_slice(k);
+    let a = 0.5 * (a + a.transpose());
+    let eig = nalgebra::SymmetricEigen::new(a);
+    if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
+        return;
+    }
+    let q = &eig.eigenvectors;
+    let mut qs = *q;
+    for (c, &l) in eig.eigenvalues.iter().enumerate() {
+        qs.column_mut(c).scale_mut(l.max(0.0));
+    }
+    let p = qs * q.transpose();
+    for r in 0..M {
+        for c in 0..M {
+            k[r * M + c] = p[(r, c)];
+        }
+    }
 }
 
 /// Volume-averaged Cauchy stress and volume ratio of a hexahedron.

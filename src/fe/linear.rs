@@ -101,6 +101,8 @@ pub struct CholeskySolver {
     pub symbolic_count: usize,
     /// Number of numeric factorisations performed.
     pub numeric_count: usize,
+    /// Entries of the factor of the last symbolic analysis.
+    pub factor_entries: usize,
     par: Par,
 }
 
@@ -124,6 +126,7 @@ impl CholeskySolver {
             factored: false,
             symbolic_count: 0,
             numeric_count: 0,
+            factor_entries: 0,
             par: Par::Seq,
         }
     }
@@ -180,6 +183,7 @@ impl CholeskySolver {
         )
         .map_err(|e| FeError::LinearSolver(format!("symbolic factorisation failed: {e:?}")))?;
         self.l_values = vec![0.0; sym.len_val()];
+        self.factor_entries = sym.len_val();
         self.symbolic = Some(sym);
         self.factored = false;
         self.symbolic_count += 1;

@@ -10,6 +10,7 @@
 // Index loops mirror the tensor index notation of the formulas.
 #![allow(clippy::needless_range_loop)]
 
+pub mod approach;
 pub mod assembly;
 pub mod element;
 pub mod export;
@@ -196,6 +197,72 @@ pub struct SolverSettings {
     /// golden results were blessed with the secant).
     #[serde(default)]
     pub bracketing_line_search: bool,
+    /// Indentation-controlled start of a force-driven rigid body (off by
+    /// default): see [`Approach`].
+    #[serde(default)]
+    pub approach: Option<Approach>,
+    /// Projected Newton fallback (off by default): where the tangent is
+    /// indefinite (its LLᵀ factorisation fails), assemble it again with
+    /// every element and contact block projected onto the positive
+    /// semidefinite cone and take that Newton direction, which descends the
+    /// energy, instead of the LDLᵀ one of the indefinite tangent. Near the
+    /// solution the exact tangent is positive definite, so the fallback is
+    /// not used there and convergence stays quadratic.
+    #[serde(default)]
+    pub projected_newton: bool,
+    /// Looser convergence of the increments before λ = 1 (off by default):
+    /// relative residual and displacement tolerance `t`, energy `t²`, each
+    /// never tighter than the final ones. An intermediate increment only
+    /// prepares the start of the next; hyperelasticity with frictionless
+    /// contact is path-independent, so the converged state at λ = 1, held
+    /// to the full tolerances, does not depend on how tightly the path was
+    /// followed. Saves the last one or two (quadratic) iterations of each
+    /// intermediate increment.
+    #[serde(default)]
+    pub intermediate_tolerance: Option<f64>,
+}
+
+impl SolverSettings {
+    /// (residual, displacement, energy) tolerances of an increment to the
+    /// load factor `lambda` (see [`Self::intermediate_tolerance`]).
+    pub fn tolerances(&self, lambda: f64) -> (f64, f64, f64) {
+        match self.intermediate_tolerance {
+            Some(t) if lambda < 1.0 - 1e-12 => (
+                self.residual_tol.max(t),
+                self.displacement_tol.max(t),
+                self.energy_tol.max(t * t),
+            ),
+            _ => (self.residual_tol, self.displacement_tol, self.energy_tol),
+        }
+    }
+}
+
+/// The first part of the load path of a force-driven rigid body in
+/// displacement control: the body's translation along its force is
+/// prescribed in increments and the load factor λ is solved for (one extra
+/// unknown, bordered Newton), until λ reaches `until`; force control takes
+/// over from there.
+///
+/// Why: a rigid indenter that touches a layer at one point has, in force
+/// control, the stiffness of one node (in series with the layer under it)
+/// along its load, so the first Newton step drives it far into the layer
+/// and the step fails however small the load increment is (a sphere on a
+/// near-incompressible layer failed at 0.3 % of its load). In indentation
+/// control the body's position is given and only the layer has to
+/// conform, which is well posed from the first contact on; and the force
+/// grows smoothly (like a power of the indentation), so a few indentation
+/// increments carry it from 0 to a load at which the contact patch, and
+/// with it the stiffness along the load, is established.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct Approach {
+    /// The rigid body whose force is applied (it must have a non-zero force
+    /// with a component along a free translation).
+    pub body: usize,
+    /// First indentation increment along the force (model length units);
+    /// later increments adapt to the observed force–indentation law.
+    pub first_depth: f64,
+    /// Load factor at which force control takes over (0 < until ≤ 1).
+    pub until: f64,
 }
 
 impl Default for SolverSettings {
@@ -223,6 +290,9 @@ impl Default for SolverSettings {
             residual_merit: false,
             descent_fallback: false,
             bracketing_line_search: false,
+            approach: None,
+            projected_newton: false,
+            intermediate_tolerance: None,
         }
     }
 }
@@ -309,6 +379,13 @@ pub struct SolveHistory {
     pub numeric_factorizations: usize,
     /// Number of LDLT fallbacks.
     pub ldlt_fallbacks: usize,
+    /// Entries of the sparse Cholesky factor (the last pattern's): its
+    /// memory is 8 bytes each.
+    #[serde(default)]
+    pub factor_entries: usize,
+    /// Tangents re-assembled positive semidefinite (`projected_newton`).
+    #[serde(default)]
+    pub projected_tangents: usize,
     /// Iterations that took the factorised tangent's direction because the
     /// Krylov-corrected one did not descend (`SolverSettings::descent_fallback`).
     #[serde(default)]

@@ -34,11 +34,11 @@ pub fn solve(
     solve_with(model, settings, &[], progress)
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(super) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-fn norm(a: &[f64]) -> f64 {
+pub(super) fn norm(a: &[f64]) -> f64 {
     dot(a, a).sqrt()
 }
 
@@ -80,42 +80,42 @@ fn check_settings(s: &SolverSettings) -> Result<(), FeError> {
 /// Predicted state, reference residual norm, reference energy, increment.
 type Prediction = (State, f64, f64, Vec<f64>);
 
-enum StepFail {
+pub(super) enum StepFail {
     /// Recoverable: cut the step back.
     Retry(String),
     /// Unrecoverable.
     Fatal(FeError),
 }
 
-struct Ctx<'a, 'm> {
-    asm: Assembler<'m>,
-    solver: CholeskySolver,
-    settings: &'a SolverSettings,
-    extras: &'a [&'a dyn Contribution],
-    history: SolveHistory,
-    progress: Progress<'a>,
+pub(super) struct Ctx<'a, 'm> {
+    pub(super) asm: Assembler<'m>,
+    pub(super) solver: CholeskySolver,
+    pub(super) settings: &'a SolverSettings,
+    pub(super) extras: &'a [&'a dyn Contribution],
+    pub(super) history: SolveHistory,
+    pub(super) progress: Progress<'a>,
     /// The held factorisation belongs to the last converged state.
-    factor_at_base: bool,
+    pub(super) factor_at_base: bool,
     /// Newton iterations the held factorisation has served since it was
     /// computed (`SolverSettings::factor_reuse`).
-    factor_age: usize,
+    pub(super) factor_age: usize,
     /// Kind of the held factorisation.
-    factor_kind: FactorKind,
+    pub(super) factor_kind: FactorKind,
     /// The last GMRES correction missed its tolerance: refactorise.
-    factor_stale: bool,
+    pub(super) factor_stale: bool,
     /// Reference norms (‖R_0‖, |δu_0·R_0|, accumulated increment) of the last
     /// converged step, for re-equilibrations at the same λ.
-    last_refs: (f64, f64, Vec<f64>),
+    pub(super) last_refs: (f64, f64, Vec<f64>),
     /// When set, the next [`Ctx::step`] measures convergence against these
     /// references (a re-equilibration after a contribution update) instead of
     /// its own, tiny, initial residual and increment.
-    floor: Option<(f64, f64, Vec<f64>)>,
+    pub(super) floor: Option<(f64, f64, Vec<f64>)>,
     /// Bounding-box diagonal of the mesh (singularity detection).
-    length_scale: f64,
+    pub(super) length_scale: f64,
 }
 
 impl Ctx<'_, '_> {
-    fn emit(&mut self, r: IterationReport) {
+    pub(super) fn emit(&mut self, r: IterationReport) {
         if let Some(cb) = self.progress {
             cb(&r);
         }
@@ -274,10 +274,41 @@ impl Ctx<'_, '_> {
     }
 
     /// Records a fresh factorisation of kind `kind` (`factor_reuse`).
-    fn held_factor_is_new(&mut self, kind: FactorKind) {
+    pub(super) fn held_factor_is_new(&mut self, kind: FactorKind) {
         self.factor_kind = kind;
         self.factor_age = 0;
         self.factor_stale = false;
+    }
+
+    /// Numeric factorisation of the tangent assembled at `state` (load
+    /// factor `lambda`) into the pattern. Where it is indefinite and
+    /// `projected_newton` is set, the tangent is assembled again projected
+    /// ([`super::SolverSettings::projected_newton`]) and that is factorised.
+    pub(super) fn factorize_tangent(
+        &mut self,
+        state: &State,
+        lambda: f64,
+    ) -> Result<FactorKind, FeError> {
+        let pat = self
+            .asm
+            .pattern
+            .as_ref()
+            .ok_or_else(|| FeError::LinearSolver("pattern missing".into()))?;
+        let kind = self.solver.factorize(&pat.csc)?;
+        if kind == FactorKind::Llt || !self.settings.projected_newton {
+            return Ok(kind);
+        }
+        self.asm.project_psd = true;
+        let again = self.asm.assemble(state, lambda, true, self.extras);
+        self.asm.project_psd = false;
+        again?;
+        self.history.projected_tangents += 1;
+        let pat = self
+            .asm
+            .pattern
+            .as_ref()
+            .ok_or_else(|| FeError::LinearSolver("pattern missing".into()))?;
+        self.solver.factorize(&pat.csc)
     }
 
     /// Symbolic analysis of the current pattern with the configured ordering.
@@ -301,7 +332,7 @@ impl Ctx<'_, '_> {
 
     /// Assembles residual and tangent, rebuilding the pattern and the
     /// symbolic factorisation when the extra blocks' structure changed.
-    fn assemble_k(
+    pub(super) fn assemble_k(
         &mut self,
         state: &State,
         lambda: f64,
@@ -498,10 +529,7 @@ impl Ctx<'_, '_> {
             }
             let tn = Instant::now();
             if factorise {
-                let pat = self.asm.pattern.as_ref().ok_or_else(|| {
-                    StepFail::Fatal(FeError::LinearSolver("pattern missing".into()))
-                })?;
-                let kind = match self.solver.factorize(&pat.csc) {
+                let kind = match self.factorize_tangent(&trial, lambda) {
                     Ok(k) => k,
                     Err(e) => {
                         if attempt == 0 && it == 0 && self.history.steps.is_empty() {
@@ -580,10 +608,10 @@ impl Ctx<'_, '_> {
             let dnorm = norm(&du);
             let total: Vec<f64> = step_u.iter().zip(&du).map(|(a, b)| a + b).collect();
             let tnorm = norm(&total);
-            let res_ok =
-                rnorm <= st.residual_tol * r0.max(a.f_int_norm) || rnorm <= st.residual_abs_tol;
-            let disp_ok = dnorm <= st.displacement_tol * tnorm || tnorm == 0.0;
-            let en_ok = energy <= st.energy_tol * e0 || energy == 0.0;
+            let (res_tol, disp_tol, en_tol) = st.tolerances(lambda);
+            let res_ok = rnorm <= res_tol * r0.max(a.f_int_norm) || rnorm <= st.residual_abs_tol;
+            let disp_ok = dnorm <= disp_tol * tnorm || tnorm == 0.0;
+            let en_ok = energy <= en_tol * e0 || energy == 0.0;
             let floor = a.f_int_norm > 0.0 && rnorm <= 1e-13 * a.f_int_norm;
             let mut report = IterationReport {
                 attempt,
@@ -741,7 +769,7 @@ impl Ctx<'_, '_> {
 /// else after six trials the bracket's lower end (the largest η known to
 /// still descend), never below 0.05 `eta`. `slope` returns None for an
 /// inadmissible trial, which shortens the bracket from above.
-fn bracketed_root(
+pub(super) fn bracketed_root(
     mut slope: impl FnMut(f64) -> Option<f64>,
     s0: f64,
     eta: f64,
@@ -808,7 +836,7 @@ impl Ctx<'_, '_> {
     /// step at the same λ while any of them asks for it (augmented-Lagrangian
     /// multiplier updates, removal of a stabilising spring). Returns the
     /// final state and the total iteration count of the step.
-    fn step_updates(
+    pub(super) fn step_updates(
         &mut self,
         mut s: State,
         mut iters: usize,
@@ -874,9 +902,31 @@ pub fn solve_with(
     if ctx.asm.map.n_eq == 0 {
         state.set_prescribed(model, &ctx.asm.map, 1.0);
         lambda = 1.0;
+    } else if let Some(ap) = settings.approach {
+        let ctl = super::approach::Control::new(model, &ctx.asm.map.body_eq, ap)
+            .map_err(SolveError::InvalidModel)?;
+        match ctx.approach(&ctl, state, &mut attempt) {
+            Ok((s, l)) => {
+                state = s;
+                lambda = l;
+            }
+            Err((e, l, s)) => {
+                ctx.history.symbolic_factorizations = ctx.solver.symbolic_count;
+                ctx.history.numeric_factorizations = ctx.solver.numeric_count;
+                return Err(SolveError::NotConverged(Box::new(NonConvergence {
+                    load_factor: l,
+                    step_size: 0.0,
+                    reason: e.to_string(),
+                    history: ctx.history,
+                    last_converged_displacements: s.u.clone(),
+                })));
+            }
+        }
     }
-    while lambda < 1.0 - 1e-12 {
-        let target = if lambda + dl >= 1.0 - 1e-12 {
+    while (1.0 - lambda).abs() > 1e-12 {
+        // an indentation-controlled start may end past λ = 1: then the
+        // force-controlled step goes back to it
+        let target = if lambda + dl >= 1.0 - 1e-12 || lambda > 1.0 {
             1.0
         } else {
             lambda + dl
@@ -940,6 +990,7 @@ pub fn solve_with(
     }
     ctx.history.symbolic_factorizations = ctx.solver.symbolic_count;
     ctx.history.numeric_factorizations = ctx.solver.numeric_count;
+    ctx.history.factor_entries = ctx.solver.factor_entries;
     finish(model, ctx, state)
 }
 
