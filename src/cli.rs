@@ -479,8 +479,8 @@ fn hip_scenes(fields: &[report::hip::HipPressureField]) -> Vec<(String, serde_js
 }
 
 /// Draw the hip figures beside the run log `path` (Fig. 3 pressure maps,
-/// Fig. 4 bar charts), in parallel; returns each file with its outcome, in
-/// a fixed order.
+/// Fig. 4 bar charts, each as PNG and SVG), in parallel; returns each file
+/// with its outcome, in a fixed order.
 fn hip_figures(
     s: &Study,
     report: &runner::RunReport,
@@ -489,29 +489,25 @@ fn hip_figures(
 ) -> Vec<(String, Result<(), report::figures::FigureError>)> {
     use rayon::prelude::*;
     let stem = path.with_extension("");
-    let figure = |suffix: &str| format!("{}-{suffix}.png", stem.display());
+    let figure = |suffix: &str| format!("{}-{suffix}", stem.display());
     let published = report::hip::published_values(s);
     let bars = [
         ("peak_pressure", "Peak contact pressure (MPa)", 1e-6, "peak"),
         ("mean_pressure", "Mean contact pressure (MPa)", 1e-6, "mean"),
         ("contact_area", "Contact area (mm²)", 1e6, "area"),
     ];
-    // index 0 is the pressure maps, 1.. the bar charts
+    // index 0 is the pressure maps, 1.. the bar charts; each as PNG and SVG
     (0..=bars.len())
         .into_par_iter()
-        .map(|i| {
+        .flat_map_iter(|i| {
             if i == 0 {
                 let maps = report::hip::pressure_maps(&s.name, report, fields);
-                let file = figure("pressure-maps");
-                let drawn = report::figures::render_maps(&maps, Path::new(&file));
-                return (file, drawn);
+                return report::figures::write_maps(&maps, &figure("pressure-maps"));
             }
             let (metric, label, factor, suffix) = bars[i - 1];
             let mut chart = report::hip::metric_bars(report, metric, label, factor, &published);
             chart.title = format!("{}: {label}", s.name);
-            let file = figure(suffix);
-            let drawn = report::figures::render_bars(&chart, Path::new(&file));
-            (file, drawn)
+            report::figures::write_bars(&chart, &figure(suffix))
         })
         .collect()
 }
@@ -604,8 +600,8 @@ fn run_calibrations(
 
 /// The knee outputs of a run whose log goes to `run_log`: one
 /// `foxglove.Grid` of the film per solved knee case (appended to
-/// `messages`), and the figures `<stamp>-knee-maps.png` (Day 2024 Fig. 7)
-/// and `<stamp>-knee-areas.png` (Fig. 8), where unsolved cases show as not
+/// `messages`), and the figures `<stamp>-knee-maps.png`/`.svg` (Day 2024
+/// Fig. 7) and `<stamp>-knee-areas.png`/`.svg` (Fig. 8), where unsolved cases show as not
 /// computed. Nothing when no knee case has a result; a figure that cannot
 /// be drawn is a warning.
 fn knee_outputs(
@@ -624,22 +620,14 @@ fn knee_outputs(
         ));
     }
     let stem = run_log.with_extension("");
-    let figure = |suffix: &str| format!("{}-{suffix}.png", stem.display());
-    let maps = figure("knee-maps");
-    let areas = figure("knee-areas");
-    for (file, r) in [
-        (
-            maps.clone(),
-            report::figures::render_maps(&report::knee::knee_maps(study, knee), Path::new(&maps)),
-        ),
-        (
-            areas.clone(),
-            report::figures::render_bars(
-                &report::knee::knee_area_bars(study, knee),
-                Path::new(&areas),
-            ),
-        ),
-    ] {
+    let figure = |suffix: &str| format!("{}-{suffix}", stem.display());
+    let maps =
+        report::figures::write_maps(&report::knee::knee_maps(study, knee), &figure("knee-maps"));
+    let areas = report::figures::write_bars(
+        &report::knee::knee_area_bars(study, knee),
+        &figure("knee-areas"),
+    );
+    for (file, r) in maps.into_iter().chain(areas) {
         match r {
             Ok(()) => println!("figure: {file}"),
             Err(e) => eprintln!("warning: could not draw {file}: {e}"),

@@ -308,6 +308,14 @@ fn every_vtu_reads_in_vtk() {
     assert_eq!(knee[0]["name"], "intact/flex0");
     assert_eq!(knee[0]["cell_types"], serde_json::json!([5]), "triangles");
     assert_eq!(knee[0]["point_data"]["pressure_mpa"]["components"], 1);
+    // the run's figures beside them, each as PNG and SVG
+    for name in ["knee-maps", "knee-areas"] {
+        for ext in ["png", "svg"] {
+            let found = files(dir, &format!("-{name}.{ext}"));
+            assert_eq!(found.len(), 1, "{name}.{ext}: {found:?}");
+            assert!(std::fs::metadata(&found[0]).unwrap().len() > 1000);
+        }
+    }
     let hip = vtus
         .iter()
         .find(|p| p.to_string_lossy().contains("hip-meshes"))

@@ -278,7 +278,7 @@ pub fn knee_area_bars(title: &str, cases: &[KneeCase]) -> BarChart {
 mod tests {
     use super::*;
     use crate::measure::sensor::{self, Mask, PressureField, SensorSpec};
-    use crate::report::figures::{encode_bars, encode_maps, render_bars, render_maps};
+    use crate::report::figures::{Format, encode_bars, encode_maps, render_bars, render_maps};
 
     /// A flat plateau (m) with two Hertz-like patches, one per compartment
     /// (medial −x, lateral +x), and a hole of radius `hole` (m, zero
@@ -514,11 +514,11 @@ mod tests {
         let mut other = study();
         other.truncate(3);
         assert_ne!(
-            encode_maps(&knee_maps("day2024_knee", &other)).unwrap(),
+            encode_maps(&knee_maps("day2024_knee", &other), Format::Png).unwrap(),
             std::fs::read(&m1).unwrap()
         );
         assert_ne!(
-            encode_bars(&knee_area_bars("day2024_knee", &other)).unwrap(),
+            encode_bars(&knee_area_bars("day2024_knee", &other), Format::Png).unwrap(),
             std::fs::read(&b1).unwrap()
         );
         // only the two PNGs each: no temporary files left behind
