@@ -32,6 +32,7 @@ pub mod region;
 pub mod rng;
 pub mod sh;
 pub mod surface;
+pub mod surface_hip;
 pub mod trimesh;
 pub mod variant;
 

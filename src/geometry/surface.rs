@@ -48,6 +48,9 @@ pub enum Surface {
         /// Cosine term (mm).
         b: f64,
     },
+    /// A triangle sheet read from a segmentation (first crossing along the
+    /// ray).
+    Sheet(Arc<super::trimesh::sheet::Sheet>),
     /// `r(u) = base(u) + offset` (radial offset along the ray, mm).
     RadialOffset {
         /// Base surface.
@@ -77,6 +80,7 @@ impl Surface {
                 }
             }
             Surface::Conchoid { centre, axis, a, b } => conchoid_ray(u, *centre, *axis, *a, *b),
+            Surface::Sheet(sheet) => sheet.radius(u),
             Surface::RadialOffset { base, offset } => base.radius(u) + offset,
         }
     }

@@ -37,6 +37,7 @@ pub mod extrude;
 pub mod knee;
 pub mod quad;
 pub mod quality;
+pub mod surface_hip;
 pub mod vtu;
 
 use std::collections::BTreeMap;
