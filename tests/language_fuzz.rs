@@ -14,6 +14,15 @@ const TOKENS: &[&str] = &[
     "1e999", "0", "-0", "é", "\n", "#", "/", "*", "<=", "ssm", "L",
 ];
 
+/// The count of cases per property: `ARTHRO_FUZZ_CASES` (README,
+/// "Reliability"), else `default`.
+fn cases(default: u32) -> u32 {
+    std::env::var("ARTHRO_FUZZ_CASES")
+        .ok()
+        .and_then(|s| s.trim().parse().ok())
+        .unwrap_or(default)
+}
+
 fn exercise(source: &str) {
     match check_source(source) {
         Ok(study) => {
@@ -35,7 +44,7 @@ fn exercise(source: &str) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 1500, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(1500), .. ProptestConfig::default() })]
 
     #[test]
     fn random_text_never_panics(s in "\\PC{0,200}") {

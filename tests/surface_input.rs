@@ -318,8 +318,17 @@ fn vtk_tet() -> Vec<u8> {
         .to_vec()
 }
 
+/// The count of cases per property: `ARTHRO_FUZZ_CASES` (README,
+/// "Reliability"), else `default`.
+fn fuzz_cases(default: u32) -> u32 {
+    std::env::var("ARTHRO_FUZZ_CASES")
+        .ok()
+        .and_then(|s| s.trim().parse().ok())
+        .unwrap_or(default)
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: fuzz_cases(256), .. ProptestConfig::default() })]
 
     #[test]
     fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400), ext in 0usize..3) {

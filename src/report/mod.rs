@@ -321,7 +321,10 @@ mod tests {
         }
         // several tables, each with the case column
         let tables = fit.matches("unconfined/strain10").count();
-        assert!(tables >= 2 && fit.matches("case ").count() == tables, "{fit}");
+        assert!(
+            tables >= 2 && fit.matches("case ").count() == tables,
+            "{fit}"
+        );
         let long = format!("    ok   {} end\n", "word ".repeat(40));
         let w = wrap(&long, Some(50));
         assert!(w.lines().all(|l| l.chars().count() <= 50), "{w}");
