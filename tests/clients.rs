@@ -4,8 +4,8 @@
 //!   (indexed and streamed, CRCs checked, each message against its channel's
 //!   JSON schema), its `foxglove.SceneUpdate` and `foxglove.Grid` messages
 //!   validated against Foxglove's published JSON schemas (vendored in
-//!   `tests/clients/foxglove/`, MIT, see the README there) with the
-//!   `jsonschema` package: `tests/clients/read_mcap.py`;
+//!   `assets/foxglove/`, MIT, see the README there) with the `jsonschema`
+//!   package: `tests/clients/read_mcap.py`;
 //! - every `.vtu` (and the `.pvd` listing them), read with VTK's own
 //!   `vtkXMLUnstructuredGridReader` (Debian's `python3-vtk9`), any VTK error
 //!   or warning failing: `tests/clients/read_vtu.py`.
@@ -157,7 +157,7 @@ fn client(py: &Path, script: &str, args: &[&Path]) -> Result<Value, String> {
 }
 
 fn foxglove_schemas() -> PathBuf {
-    manifest().join("tests/clients/foxglove")
+    manifest().join("assets/foxglove")
 }
 
 /// A pressure-coloured spherical cap (a small stand-in for a hip's

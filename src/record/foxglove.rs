@@ -10,12 +10,10 @@
 //! - `foxglove.Grid` on [`GRID_TOPIC`]: a sensor map, one `float32` field
 //!   named `pressure` per cell, base64 in `data`.
 //!
-//! The schema texts are written here, following Foxglove's published JSON
-//! schemas (foxglove-sdk `schemas/jsonschema/SceneUpdate.json`, `Grid.json`):
-//! the same titles, types and `required` lists, with the types this module
-//! emits spelled out in full and the primitive lists it never fills
-//! (arrows, cubes, ...) declared as arrays of objects. Times are zero and
-//! lengths are whatever the caller passes (Foxglove expects metres).
+//! The channel schemas are Foxglove's published JSON schemas themselves
+//! (`assets/foxglove/SceneUpdate.json`, `Grid.json`, MIT, embedded in the
+//! binary). Times are zero and lengths are whatever the caller passes
+//! (Foxglove expects metres).
 
 use crate::report::figures::{Rgb, pressure_color};
 use serde_json::{Value, json};
@@ -33,124 +31,13 @@ pub const GRID_NAME: &str = "foxglove.Grid";
 /// `foxglove.NumericType` FLOAT32, the type of the grid's pressure field.
 pub const FLOAT32: u8 = 7;
 
-/// JSON schema of `foxglove.SceneUpdate` (see the module notes).
-pub const SCENE_UPDATE_SCHEMA: &str = r##"{
-  "title": "foxglove.SceneUpdate",
-  "description": "An update to the entities displayed in a 3D scene",
-  "type": "object",
-  "properties": {
-    "deletions": {
-      "type": "array",
-      "description": "Scene entities to delete",
-      "items": {
-        "title": "foxglove.SceneEntityDeletion",
-        "type": "object",
-        "properties": {
-          "timestamp": {"title": "time", "type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
-          "type": {"title": "foxglove.SceneEntityDeletionType", "oneOf": [{"title": "MATCHING_ID", "const": 0}, {"title": "ALL", "const": 1}]},
-          "id": {"type": "string"}
-        },
-        "required": ["timestamp", "type", "id"]
-      }
-    },
-    "entities": {
-      "type": "array",
-      "description": "Scene entities to add or replace",
-      "items": {
-        "title": "foxglove.SceneEntity",
-        "type": "object",
-        "properties": {
-          "timestamp": {"title": "time", "type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
-          "frame_id": {"type": "string", "description": "Frame of reference"},
-          "id": {"type": "string", "description": "Entity identifier; replaces an earlier entity with the same id"},
-          "lifetime": {"title": "duration", "type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
-          "frame_locked": {"type": "boolean"},
-          "metadata": {
-            "type": "array",
-            "items": {"title": "foxglove.KeyValuePair", "type": "object", "properties": {"key": {"type": "string"}, "value": {"type": "string"}}, "required": ["key", "value"]}
-          },
-          "arrows": {"type": "array", "items": {"title": "foxglove.ArrowPrimitive", "type": "object"}},
-          "cubes": {"type": "array", "items": {"title": "foxglove.CubePrimitive", "type": "object"}},
-          "spheres": {"type": "array", "items": {"title": "foxglove.SpherePrimitive", "type": "object"}},
-          "cylinders": {"type": "array", "items": {"title": "foxglove.CylinderPrimitive", "type": "object"}},
-          "lines": {"type": "array", "items": {"title": "foxglove.LinePrimitive", "type": "object"}},
-          "triangles": {
-            "type": "array",
-            "items": {
-              "title": "foxglove.TriangleListPrimitive",
-              "description": "A primitive representing a set of triangles or a surface tiled by triangles",
-              "type": "object",
-              "properties": {
-                "pose": {
-                  "title": "foxglove.Pose",
-                  "type": "object",
-                  "properties": {
-                    "position": {"title": "foxglove.Vector3", "type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}, "required": ["x", "y", "z"]},
-                    "orientation": {"title": "foxglove.Quaternion", "type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}, "required": ["x", "y", "z", "w"]}
-                  },
-                  "required": ["position", "orientation"]
-                },
-                "points": {
-                  "type": "array",
-                  "items": {"title": "foxglove.Point3", "type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}, "required": ["x", "y", "z"]}
-                },
-                "color": {"title": "foxglove.Color", "type": "object", "properties": {"r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}, "required": ["r", "g", "b", "a"]},
-                "colors": {
-                  "type": "array",
-                  "items": {"title": "foxglove.Color", "type": "object", "properties": {"r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}, "required": ["r", "g", "b", "a"]}
-                },
-                "indices": {"type": "array", "items": {"type": "integer", "minimum": 0}}
-              },
-              "required": ["pose", "points", "color", "colors", "indices"]
-            }
-          },
-          "texts": {"type": "array", "items": {"title": "foxglove.TextPrimitive", "type": "object"}},
-          "models": {"type": "array", "items": {"title": "foxglove.ModelPrimitive", "type": "object"}}
-        },
-        "required": ["timestamp", "frame_id", "id", "lifetime", "frame_locked", "metadata", "arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models"]
-      }
-    }
-  },
-  "required": ["deletions", "entities"]
-}"##;
+/// JSON schema of `foxglove.SceneUpdate`: Foxglove's published schema
+/// (`assets/foxglove/`, MIT).
+pub const SCENE_UPDATE_SCHEMA: &str = include_str!("../../assets/foxglove/SceneUpdate.json");
 
-/// JSON schema of `foxglove.Grid` (see the module notes).
-pub const GRID_SCHEMA: &str = r##"{
-  "title": "foxglove.Grid",
-  "description": "A 2D grid of data",
-  "type": "object",
-  "properties": {
-    "timestamp": {"title": "time", "type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
-    "frame_id": {"type": "string", "description": "Frame of reference"},
-    "pose": {
-      "title": "foxglove.Pose",
-      "description": "Origin of the grid's corner; the grid lies in the x-y plane of this pose",
-      "type": "object",
-      "properties": {
-        "position": {"title": "foxglove.Vector3", "type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}},
-        "orientation": {"title": "foxglove.Quaternion", "type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}}
-      }
-    },
-    "column_count": {"type": "integer", "minimum": 0},
-    "cell_size": {"title": "foxglove.Vector2", "type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}}},
-    "row_stride": {"type": "integer", "minimum": 0, "description": "Bytes between rows in data"},
-    "cell_stride": {"type": "integer", "minimum": 0, "description": "Bytes between cells within a row in data"},
-    "fields": {
-      "type": "array",
-      "items": {
-        "title": "foxglove.PackedElementField",
-        "type": "object",
-        "properties": {
-          "name": {"type": "string"},
-          "offset": {"type": "integer", "minimum": 0},
-          "type": {"title": "foxglove.NumericType", "oneOf": [{"title": "UNKNOWN", "const": 0}, {"title": "UINT8", "const": 1}, {"title": "INT8", "const": 2}, {"title": "UINT16", "const": 3}, {"title": "INT16", "const": 4}, {"title": "UINT32", "const": 5}, {"title": "INT32", "const": 6}, {"title": "FLOAT32", "const": 7}, {"title": "FLOAT64", "const": 8}]}
-        }
-      }
-    },
-    "data": {"type": "string", "contentEncoding": "base64", "description": "Cell data, row-major; row 0 at the pose origin, rows along +y"}
-  },
-  "required": ["timestamp", "frame_id", "pose", "column_count", "cell_size", "row_stride", "cell_stride", "fields", "data"]
-}"##;
+/// JSON schema of `foxglove.Grid`: Foxglove's published schema
+/// (`assets/foxglove/`, MIT).
+pub const GRID_SCHEMA: &str = include_str!("../../assets/foxglove/Grid.json");
 
 /// Standard base64 (RFC 4648, with `=` padding), as Foxglove's JSON
 /// encoding expects for byte fields.

@@ -1119,5 +1119,23 @@ mod tests {
         render_maps(&sample_maps(), &dir.join("maps_6x3.png")).unwrap();
         render_bars(&sample_bars(), &dir.join("bars_6x3.png")).unwrap();
         render_maps(&sample_sensor(), &dir.join("sensor_grid.png")).unwrap();
+        render_maps(&sample_maps(), &dir.join("maps_6x3.svg")).unwrap();
+        render_bars(&sample_bars(), &dir.join("bars_6x3.svg")).unwrap();
+        // negative values, a zero line, "n/c" reading upwards in narrow bars
+        let change = BarChart {
+            title: "Change against intact".into(),
+            y_label: "Δ contact area (mm²)".into(),
+            groups: vec!["flex0".into(), "flex10".into(), "flex30".into()],
+            series: (1..=8).map(|i| format!("case {i}")).collect(),
+            values: (0..8)
+                .map(|s| {
+                    (0..3)
+                        .map(|g| (s != 2).then_some(12.0 - 5.0 * s as f64 + g as f64))
+                        .collect()
+                })
+                .collect(),
+            reference: Vec::new(),
+        };
+        render_bars(&change, &dir.join("bars_negative.png")).unwrap();
     }
 }
