@@ -33,6 +33,7 @@ fn main() {
     let src = src.replace("for V in [pin]", "for V in [graft]");
     let study = arthro::study::check_source(&src).unwrap_or_else(|d| panic!("{d:?}"));
     let cases: Vec<_> = arthro::study::expand(&study)
+        .unwrap()
         .iter()
         .map(|c| {
             (

@@ -300,7 +300,13 @@ fn check(files: &[PathBuf]) -> Result<ExitCode, String> {
 }
 
 fn uses_dea(s: &Study) -> bool {
-    s.solver.text("method") == Some("dea")
+    matches!(
+        study::typed::Solver::build(&s.solver),
+        Ok(study::typed::Solver {
+            method: study::typed::Method::Dea,
+            ..
+        })
+    )
 }
 
 /// Requested outputs this version cannot produce, with the reason, per specimen kind.

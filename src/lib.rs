@@ -22,4 +22,6 @@ pub mod record;
 pub mod report;
 pub mod runner;
 pub mod shared_fs;
+pub mod specimen;
+pub mod stage;
 pub mod study;

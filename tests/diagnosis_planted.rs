@@ -25,6 +25,7 @@ output contact_area
 fn cases() -> Vec<(String, KneeRecipe)> {
     let s = arthro::study::check_source(STUDY).expect("study checks");
     arthro::study::expand(&s)
+        .unwrap()
         .iter()
         .map(|c| (c.name.clone(), knee_recipe(c).unwrap()))
         .collect()

@@ -27,6 +27,7 @@ fn case(hollow: bool) -> arthro::study::Case {
     }
     let study = arthro::study::check_source(&src).unwrap();
     arthro::study::expand(&study)
+        .unwrap()
         .into_iter()
         .find(|c| c.name == "ssm/walking")
         .unwrap()

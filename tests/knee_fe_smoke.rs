@@ -185,7 +185,7 @@ fn day2024_study_cases_plan_knee_recipes() {
     ))
     .unwrap();
     let study = arthro::study::check_source(&src).unwrap();
-    let cases = arthro::study::expand(&study);
+    let cases = arthro::study::expand(&study).unwrap();
     assert_eq!(cases.len(), 12);
     for case in &cases {
         let r = arthro::runner::knee::knee_recipe(case)

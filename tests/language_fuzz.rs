@@ -26,7 +26,7 @@ fn cases(default: u32) -> u32 {
 fn exercise(source: &str) {
     match check_source(source) {
         Ok(study) => {
-            let _ = arthro::study::expand(&study);
+            arthro::study::expand(&study).expect("a checked study expands");
         }
         Err(diags) => {
             assert!(!diags.is_empty());

@@ -1,6 +1,6 @@
 //! Knee discrete-element analysis: a fast forward model of the tibiofemoral
 //! test of Day et al. (2024) for diagnosis and blind tests, where the FE
-//! solve ([`crate::runner::knee`]) is far too slow to call hundreds of times.
+//! solve ([`crate::specimen::knee`]) is far too slow to call hundreds of times.
 //!
 //! # Model
 //! * The femur is rigid: its placed articular surfaces
@@ -37,7 +37,7 @@ use crate::geometry::knee::{
 };
 use crate::measure::Metrics;
 use crate::measure::sensor::{self, Mask, PressureField, SensorError, SensorSpec};
-use crate::runner::knee::{KneeBone, KneeRecipe};
+use crate::specimen::knee::recipe::{KneeBone, KneeRecipe, default_sensor};
 use serde::{Deserialize, Serialize};
 
 /// Why a knee DEA failed.
@@ -171,7 +171,7 @@ pub struct KneeDeaSolution {
     pub approach: f64,
     /// Nodal pressure on the grid (SI: m, Pa), zero off contact.
     pub field: PressureField,
-    /// FE-like measures (SI) of [`crate::runner::knee::compute_knee`]
+    /// FE-like measures (SI) of [`crate::specimen::knee::compute_knee`]
     /// without the `sensor_*` ones ([`sensor_metrics`] adds those).
     pub metrics: Metrics,
     /// Grid shape (nx, ny), corner (m) and spacing (m) of `field`'s vertices,
@@ -568,7 +568,7 @@ pub fn compute_knee_dea(
     let spec = recipe
         .sensor
         .clone()
-        .unwrap_or_else(|| crate::runner::knee::default_sensor(&recipe.knee));
+        .unwrap_or_else(|| default_sensor(&recipe.knee));
     let (m, map) = sensor_metrics(&sol.field, &spec, geo.midline * 1e-3)?;
     sol.metrics.extend(m);
     Ok((sol, map))
@@ -614,52 +614,4 @@ pub fn solve_foundation(
     }
     let p = (0..n).map(|i| k[i] * (w - gap[i]).max(0.0)).collect();
     Ok((w, p))
-}
-
-/// The solve stage of a `synthetic_knee` case with `solver { method = dea }`:
-/// the knee DEA of the case's recipe with default options; metrics as the
-/// FE knee stage (no `newton_iterations`), payload as
-/// [`crate::runner::knee::KneePayload`].
-pub fn compute_knee_dea_stage(
-    recipe: &KneeRecipe,
-) -> Result<crate::runner::Product, crate::runner::StageError> {
-    let err = |e: String| crate::runner::StageError {
-        stage: crate::measure::Stage::Solve.name().to_string(),
-        message: e,
-    };
-    let opts = KneeDeaOptions::default();
-    let (sol, map) = compute_knee_dea(recipe, &opts).map_err(|e| err(e.to_string()))?;
-    let spec = recipe
-        .sensor
-        .clone()
-        .unwrap_or_else(|| crate::runner::knee::default_sensor(&recipe.knee));
-    let summary = serde_json::json!({
-        "method": "dea",
-        "model": "knee",
-        "flexion_deg": recipe.flexion_deg,
-        "holes": recipe.holes.len(),
-        "grid_spacing_mm": opts.spacing,
-        "bone_layer_mm": opts.bone_layer,
-        "approach_mm": sol.approach,
-        "sensor_rows": map.rows,
-        "sensor_cols": map.cols,
-    });
-    let hole_centres = sample_geometry(recipe, recipe.flexion_deg, &opts)
-        .map_err(|e| err(e.to_string()))?
-        .holes
-        .iter()
-        .map(|(c, _)| [c[0] * 1e-3, c[1] * 1e-3])
-        .collect();
-    let payload = serde_json::to_vec(&crate::runner::knee::KneePayload {
-        tibial_pressure_field: sol.field.clone(),
-        sensor_spec: spec,
-        sensor_map: map,
-        hole_centres,
-    })
-    .map_err(|e| err(e.to_string()))?;
-    Ok(crate::runner::Product {
-        summary,
-        metrics: sol.metrics,
-        payload,
-    })
 }

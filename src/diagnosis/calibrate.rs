@@ -146,6 +146,7 @@ pub fn calibrate(
         },
     })?;
     let all: Vec<String> = crate::study::expand(study)
+        .unwrap_or_default()
         .into_iter()
         .map(|c| c.name)
         .collect();
@@ -519,6 +520,7 @@ fn from_unit(low: f64, high: f64, u: f64) -> f64 {
 /// knee case reads), `None` for other studies.
 fn sensor_grid(study: &Study) -> Option<(usize, usize, f64)> {
     let case = crate::study::expand(study)
+        .ok()?
         .into_iter()
         .find(|c| c.specimen.kind == "synthetic_knee")?;
     let r = crate::runner::knee::knee_recipe(&case).ok()?;

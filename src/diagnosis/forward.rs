@@ -3,17 +3,68 @@
 //! sensor effects act on the solved field without re-solving.
 
 use super::DiagnosisError;
-use super::effects::{Augment, SensorAdjust};
 use crate::dea::knee::{
-    KneeDeaGeometry, KneeDeaOptions, KneeDeaSolution, map_metrics, sample_geometry, solve_knee_dea,
+    KneeDeaAdjust, KneeDeaGeometry, KneeDeaOptions, KneeDeaSolution, map_metrics, sample_geometry,
+    solve_knee_dea,
 };
 use crate::geometry::knee::Fill;
 use crate::measure::Metrics;
 use crate::measure::sensor::{SensorMap, SensorSpec};
 use crate::runner::knee::{KneeRecipe, default_sensor};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, OnceLock};
+
+/// How the sensor reading is formed from the contact pressure field.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SensorAdjust {
+    /// Side of the averaging square as a fraction of the pitch: 0 = the
+    /// pressure at the sensel centre (the base model: the FE field read at
+    /// points), 1 = the sensel-area average (partial-sensel coverage).
+    pub averaging: f64,
+    /// Detection threshold, Pa.
+    pub threshold: f64,
+    /// Saturation, Pa (`None`: none).
+    pub saturation: Option<f64>,
+    /// Misregistration of the film: translation of the grid, m.
+    pub shift: [f64; 2],
+    /// Misregistration: rotation of the grid about its centre, rad.
+    pub rotation: f64,
+}
+
+impl Default for SensorAdjust {
+    /// Point reading, threshold 0.1 MPa (the study's), no saturation, no
+    /// misregistration.
+    fn default() -> Self {
+        Self {
+            averaging: 0.0,
+            threshold: crate::runner::knee::DEFAULT_SENSOR_THRESHOLD,
+            saturation: None,
+            shift: [0.0; 2],
+            rotation: 0.0,
+        }
+    }
+}
+
+/// Everything an effect may change: the DEA model, the flexion angle and
+/// the sensor view.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Augment {
+    /// Model changes.
+    pub model: KneeDeaAdjust,
+    /// Added flexion, deg.
+    pub flexion_offset_deg: f64,
+    /// Sensor changes.
+    pub sensor: SensorAdjust,
+}
+
+impl Augment {
+    /// Whether the contact solution differs from the base one.
+    pub fn changes_solution(&self) -> bool {
+        self.model != KneeDeaAdjust::default() || self.flexion_offset_deg != 0.0
+    }
+}
 
 /// What the sensor reports for one case.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

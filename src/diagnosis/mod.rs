@@ -1132,6 +1132,7 @@ pub fn knee_cases_of_study(
     study: &crate::study::Study,
 ) -> Result<Vec<(String, crate::runner::knee::KneeRecipe)>, DiagnosisError> {
     crate::study::expand(study)
+        .map_err(|e| DiagnosisError::Input(e.to_string()))?
         .iter()
         .map(|c| {
             if c.specimen.kind != "synthetic_knee" {

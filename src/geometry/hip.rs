@@ -64,10 +64,11 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use super::ParamRange;
+use super::Variant;
 use super::fit::{ConchoidFit, FitError, SphereFit, fit_conchoid_from_sphere, fit_sphere};
 use super::sh::{ShField, fibonacci_directions};
+pub use super::ssm::SsmFields;
 use super::surface::{SsmLayer, Surface};
-use super::variant::Variant;
 
 /// Errors of geometry synthesis and variant construction.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -443,12 +444,6 @@ pub(crate) fn normalize(v: [f64; 3]) -> [f64; 3] {
     [v[0] / l, v[1] / l, v[2] / l]
 }
 
-/// Smooth floor: `≈ max(x, m)` with a rounding width `w`.
-fn soft_floor(x: f64, m: f64, w: f64) -> f64 {
-    let z = (x - m) / w;
-    if z > 30.0 { x } else { m + w * z.exp().ln_1p() }
-}
-
 // ------------------------------------------------------------ frame/regions
 
 /// Anatomical frame and principal axes (see module docs).
@@ -577,36 +572,6 @@ impl FemoralCap {
 
 // ------------------------------------------------------------ fields
 
-/// The field definition of the synthetic subject-specific hip (see module
-/// docs for the formulas).
-#[derive(Debug, Clone, PartialEq)]
-pub struct SsmFields {
-    r_fa: f64,
-    eps: f64,
-    s_art: ShField,
-    t_f0: f64,
-    a_z: f64,
-    n_f: [f64; 3],
-    tau_f: f64,
-    s_f: ShField,
-    t_a0: f64,
-    tau_a: f64,
-    s_a: ShField,
-    t_min: f64,
-    delta: f64,
-    kappa: f64,
-    u_c: [f64; 3],
-    s_g: ShField,
-    dome: f64,
-    d_a: [f64; 3],
-    cos_rim: f64,
-    local: f64,
-    s_l: ShField,
-}
-
-/// Rounding width of the thickness floor (mm).
-const FLOOR_WIDTH: f64 = 0.1;
-
 impl SsmFields {
     /// Build the fields from parameters (seeded, deterministic).
     pub fn new(p: &HipParams, frame: &AnatomicalFrame) -> Self {
@@ -637,54 +602,6 @@ impl SsmFields {
             cos_rim: p.rim_deg.to_radians().cos(),
             local: p.local_incongruity,
             s_l: ShField::random(s ^ 0x10CA_0005, lmin, lmax, dec),
-        }
-    }
-
-    /// Unit direction of the rest contact point (gap = 0).
-    pub fn contact_direction(&self) -> [f64; 3] {
-        self.u_c
-    }
-
-    /// Femoral cartilage thickness `t_f(u)` (mm, radial).
-    pub fn femoral_thickness(&self, u: [f64; 3]) -> f64 {
-        let x = dot(u, self.n_f);
-        let p2 = 5.0f64.sqrt() * 0.5 * (3.0 * x * x - 1.0);
-        let raw = self.t_f0 + self.a_z * p2 + self.tau_f * self.s_f.eval(u);
-        soft_floor(raw, self.t_min, FLOOR_WIDTH)
-    }
-
-    /// Acetabular cartilage thickness `t_a(u)` (mm, radial).
-    pub fn acetabular_thickness(&self, u: [f64; 3]) -> f64 {
-        soft_floor(
-            self.t_a0 + self.tau_a * self.s_a.eval(u),
-            self.t_min,
-            FLOOR_WIDTH,
-        )
-    }
-
-    /// Joint-space gap `g(u) ≥ 0` between the articular surfaces (mm, radial).
-    pub fn gap(&self, u: [f64; 3]) -> f64 {
-        let m = soft_floor(1.0 + self.kappa * self.s_g.eval(u), 0.2, 0.05);
-        let mut g = self.delta * (1.0 - dot(u, self.u_c)) * m;
-        if self.dome != 0.0 {
-            let h = ((dot(u, self.d_a) - self.cos_rim) / (1.0 - self.cos_rim)).max(0.0);
-            g += self.dome * h * h;
-        }
-        if self.local != 0.0 {
-            let s = (1.0 + self.s_l.eval(u)).max(0.0);
-            g += 0.5 * self.local * s * s;
-        }
-        g
-    }
-
-    /// Radius of one layer along unit direction `u` (mm).
-    pub fn radius(&self, layer: SsmLayer, u: [f64; 3]) -> f64 {
-        let r_fa = self.r_fa + self.eps * self.s_art.eval(u);
-        match layer {
-            SsmLayer::FemoralArticular => r_fa,
-            SsmLayer::FemoralBone => r_fa - self.femoral_thickness(u),
-            SsmLayer::AcetabularArticular => r_fa + self.gap(u),
-            SsmLayer::AcetabularBone => r_fa + self.gap(u) + self.acetabular_thickness(u),
         }
     }
 }
@@ -969,6 +886,7 @@ pub fn calibrate(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::ssm::soft_floor;
 
     #[test]
     fn frame_is_orthonormal_and_anatomical() {

@@ -25,12 +25,15 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+use serde::{Deserialize, Serialize};
+
 pub mod fit;
 pub mod hip;
 pub mod knee;
 pub mod region;
 pub mod rng;
 pub mod sh;
+pub mod ssm;
 pub mod surface;
 pub mod surface_hip;
 pub mod trimesh;
@@ -62,4 +65,45 @@ impl ParamRange {
 /// `x > 0` and not NaN (a NaN-safe positivity test used in validation).
 pub(crate) fn strictly_positive(x: f64) -> bool {
     x > 0.0
+}
+
+/// The six hip models of Anderson et al. (2010).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Variant {
+    /// Subject-specific model (SSM).
+    SubjectSpecific,
+    /// Model 1: subject-specific bone, constant cartilage thickness (Eq. 1).
+    ConstantThickness,
+    /// Model 2: SSM geometry, rigid bones.
+    RigidBone,
+    /// Model 3: subject-specific bone, articular surfaces at R (Eq. 2).
+    SmoothedCartilage,
+    /// Model 4: best-fit sphere bone, constant thickness.
+    Sphere,
+    /// Model 5: best-fit conchoid bone, constant thickness.
+    Conchoid,
+}
+
+impl Variant {
+    /// All six variants in paper order.
+    pub const ALL: [Variant; 6] = [
+        Variant::SubjectSpecific,
+        Variant::ConstantThickness,
+        Variant::RigidBone,
+        Variant::SmoothedCartilage,
+        Variant::Sphere,
+        Variant::Conchoid,
+    ];
+
+    /// Short identifier (`ssm`, `model1` … `model5`).
+    pub fn id(self) -> &'static str {
+        match self {
+            Variant::SubjectSpecific => "ssm",
+            Variant::ConstantThickness => "model1",
+            Variant::RigidBone => "model2",
+            Variant::SmoothedCartilage => "model3",
+            Variant::Sphere => "model4",
+            Variant::Conchoid => "model5",
+        }
+    }
 }

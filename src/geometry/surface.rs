@@ -5,20 +5,8 @@
 
 use std::sync::Arc;
 
-use super::hip::SsmFields;
-
-/// Which layer of the synthetic subject-specific hip a surface is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum SsmLayer {
-    /// Femoral bone–cartilage interface.
-    FemoralBone,
-    /// Femoral articular (cartilage) surface.
-    FemoralArticular,
-    /// Acetabular articular (cartilage) surface.
-    AcetabularArticular,
-    /// Acetabular bone–cartilage interface.
-    AcetabularBone,
-}
+use super::ssm::SsmFields;
+pub use super::ssm::SsmLayer;
 
 /// A radial surface `r(u)` about the joint centre.
 #[derive(Debug, Clone, PartialEq)]

@@ -24,46 +24,7 @@ use serde::{Deserialize, Serialize};
 use super::hip::{GeometryError, HipFits, HipGeometry};
 use super::surface::Surface;
 
-/// The six hip models of Anderson et al. (2010).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum Variant {
-    /// Subject-specific model (SSM).
-    SubjectSpecific,
-    /// Model 1: subject-specific bone, constant cartilage thickness (Eq. 1).
-    ConstantThickness,
-    /// Model 2: SSM geometry, rigid bones.
-    RigidBone,
-    /// Model 3: subject-specific bone, articular surfaces at R (Eq. 2).
-    SmoothedCartilage,
-    /// Model 4: best-fit sphere bone, constant thickness.
-    Sphere,
-    /// Model 5: best-fit conchoid bone, constant thickness.
-    Conchoid,
-}
-
-impl Variant {
-    /// All six variants in paper order.
-    pub const ALL: [Variant; 6] = [
-        Variant::SubjectSpecific,
-        Variant::ConstantThickness,
-        Variant::RigidBone,
-        Variant::SmoothedCartilage,
-        Variant::Sphere,
-        Variant::Conchoid,
-    ];
-
-    /// Short identifier (`ssm`, `model1` … `model5`).
-    pub fn id(self) -> &'static str {
-        match self {
-            Variant::SubjectSpecific => "ssm",
-            Variant::ConstantThickness => "model1",
-            Variant::RigidBone => "model2",
-            Variant::SmoothedCartilage => "model3",
-            Variant::Sphere => "model4",
-            Variant::Conchoid => "model5",
-        }
-    }
-}
+pub use super::Variant;
 
 /// Eq. 1: constant thickness `t = (Ra − Rf)/2` from the sphere fits (mm).
 pub fn eq1_thickness(f: &HipFits) -> f64 {

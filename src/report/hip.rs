@@ -105,7 +105,7 @@ fn pressure_field(
             *slot = v;
         }
     }
-    let threshold = c.case.solver.number("pressure_threshold").unwrap_or(0.1e6) * 1e-6;
+    let threshold = c.case.inputs.solver.pressure_threshold;
     let mut index = BTreeMap::new();
     let mut vertices = Vec::new();
     let mut sum = Vec::new();

@@ -68,7 +68,10 @@ pub fn knee_cases(report: &RunReport) -> Vec<KneeCase> {
             variant: c.case.variant.name.clone(),
             load: c.case.load.name.clone(),
             flexion_deg: recipe.as_ref().map_or_else(
-                || c.case.load.number("flexion").unwrap_or(0.0).to_degrees(),
+                || match c.case.inputs.load {
+                    crate::study::typed::Load::Axial { flexion_deg, .. } => flexion_deg,
+                    _ => 0.0,
+                },
                 |r| r.flexion_deg,
             ),
             midline_x: recipe.as_ref().map(midline_x),

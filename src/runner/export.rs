@@ -200,7 +200,7 @@ fn case_deck(case: &Case, hex: &HexMesh, out: &mut Vec<u8>) -> Result<(), String
             let model = stages::block_model(hex, &recipe).map_err(|e| e.to_string())?;
             crate::fe::export::write_inp(&model, out).map_err(|e| e.to_string())
         }
-        "synthetic_hip" if case.solver.text("method") == Some("dea") => {
+        "synthetic_hip" if case.inputs.solver.method == crate::study::typed::Method::Dea => {
             Err("solver = dea: no FE model to export".into())
         }
         "synthetic_hip" => {

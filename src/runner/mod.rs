@@ -60,8 +60,9 @@ pub fn module_is_hashed(module: &str) -> bool {
 mod salt_tests {
     #[test]
     fn every_stage_names_existing_source() {
-        for list in super::stages::CODE_PATHS {
-            for m in *list {
+        for list in super::stages::code_paths() {
+            let list: &[&str] = list;
+            for m in list {
                 assert!(
                     super::module_is_hashed(m),
                     "stage salt names `{m}`, which build.rs did not hash"
@@ -99,26 +100,7 @@ pub enum StagePlan {
     },
 }
 
-/// What a stage computed.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Product {
-    /// Small summary for the record.
-    pub summary: serde_json::Value,
-    /// Metrics (SI).
-    pub metrics: Metrics,
-    /// The full output, serialised, for downstream stages.
-    pub payload: Vec<u8>,
-}
-
-/// A stage that failed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{stage} failed: {message}")]
-pub struct StageError {
-    /// Stage name.
-    pub stage: String,
-    /// What went wrong.
-    pub message: String,
-}
+pub use crate::stage::{Product, Progress, StageError};
 
 /// Turns cases into stage chains and computes stages. The hip and knee
 /// pipelines implement it; tests use small fakes.
@@ -142,9 +124,6 @@ pub trait Pipeline: Sync {
         vec![Metrics::new(); cases.len()]
     }
 }
-
-/// A sink for progress lines of a running stage.
-pub type Progress<'a> = dyn Fn(&str) + Sync + 'a;
 
 /// How a stage's result was obtained.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -312,6 +291,10 @@ pub enum RunError {
         /// The parser's message.
         message: String,
     },
+    /// A case's typed inputs could not be built (the typed model and the
+    /// schema disagree).
+    #[error("{0}")]
+    Model(#[from] crate::study::ModelError),
     /// `--only` matched no case.
     #[error("--only `{pattern}` matches no case; cases are named like `{example}`")]
     NoCase {
@@ -340,7 +323,7 @@ pub enum RunError {
 
 /// The cases of a study selected by `--only`.
 pub fn select_cases(study: &Study, only: Option<&str>) -> Result<Vec<Case>, RunError> {
-    let cases = crate::study::expand(study);
+    let cases = crate::study::expand(study)?;
     let Some(pattern) = only else {
         return Ok(cases);
     };

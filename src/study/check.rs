@@ -396,6 +396,33 @@ impl Checker {
             }
         }
 
+        if self.errors.is_empty() {
+            // every entity must read into its typed value (a failure is a
+            // defect of arthro: the typed model and the schema disagree)
+            let mut typed = Vec::new();
+            for m in &materials {
+                typed.push((m.span, super::typed::MaterialLaw::build(m).err()));
+            }
+            for s in &specimens {
+                typed.push((s.span, super::typed::Specimen::build(s, &materials).err()));
+                for l in &loads {
+                    typed.push((l.span, super::typed::Load::build(l, s).err()));
+                }
+            }
+            for v in &variants {
+                typed.push((v.span, super::typed::Variant::build(v).err()));
+            }
+            typed.push((mesh.span, super::typed::Mesh::build(&mesh).err()));
+            typed.push((solver.span, super::typed::Solver::build(&solver).err()));
+            for (span, e) in typed {
+                if let Some(e) = e {
+                    self.err(
+                        Diagnostic::new(format!("internal error: {e}"), span)
+                            .hint("the study checks but arthro cannot read it; please report this"),
+                    );
+                }
+            }
+        }
         if !self.errors.is_empty() {
             let mut errors = std::mem::take(&mut self.errors);
             errors.sort_by_key(|d| d.span.start);

@@ -2,9 +2,12 @@
 //! each with a stable name such as `sphere/stair_up/G=13.6MPa`.
 
 use super::model::{Entity, Param, ParamPath, Study};
+use super::typed::{Inputs, ModelError};
 use serde::{Deserialize, Serialize};
 
 /// One case of a study: everything a stage chain needs, sweeps applied.
+/// The entities are the case as written (names, paths); [`Case::inputs`]
+/// is what the stages read.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Case {
     /// Stable name, e.g. `ssm/walking` or `hip2/sphere/walking/G=10MPa`.
@@ -23,6 +26,8 @@ pub struct Case {
     pub solver: Entity,
     /// The sweep point: parameter, value (SI) and its label.
     pub sweep_point: Vec<(ParamPath, f64, String)>,
+    /// The typed inputs of the stages, built from the entities above.
+    pub inputs: Inputs,
 }
 
 impl Case {
@@ -42,8 +47,10 @@ impl Case {
 }
 
 /// Expand a checked study into its cases, in a fixed order: specimens, then
-/// variants, then loads, then sweep points (first sweep outermost).
-pub fn expand(study: &Study) -> Vec<Case> {
+/// variants, then loads, then sweep points (first sweep outermost). Each
+/// case's typed [`Inputs`] are built from its entities with the sweep point
+/// applied; an error means the typed model and the schema disagree.
+pub fn expand(study: &Study) -> Result<Vec<Case>, ModelError> {
     let points = sweep_points(study);
     let multi_specimen = study.specimens.len() > 1;
     let mut cases = Vec::new();
@@ -51,19 +58,39 @@ pub fn expand(study: &Study) -> Vec<Case> {
         for v in &study.variants {
             for l in &study.loads {
                 for point in &points {
+                    let mut specimen = s.clone();
+                    let mut variant = v.clone();
+                    let mut load = l.clone();
+                    let mut materials = study.materials.clone();
+                    let mut mesh = study.mesh.clone();
+                    let mut solver = study.solver.clone();
+                    for (path, value, _) in point {
+                        let target: Option<&mut Entity> = match path.collection.as_str() {
+                            "specimen" => (specimen.name == path.entity).then_some(&mut specimen),
+                            "variant" => (variant.name == path.entity).then_some(&mut variant),
+                            "load" => (load.name == path.entity).then_some(&mut load),
+                            "material" => materials.iter_mut().find(|m| m.name == path.entity),
+                            "mesh" => Some(&mut mesh),
+                            "solver" => Some(&mut solver),
+                            _ => None,
+                        };
+                        if let Some(e) = target {
+                            apply(e, path, *value, study);
+                        }
+                    }
+                    let inputs =
+                        Inputs::build(&specimen, &variant, &load, &materials, &mesh, &solver)?;
                     let mut case = Case {
                         name: String::new(),
-                        specimen: s.clone(),
-                        variant: v.clone(),
-                        load: l.clone(),
-                        materials: study.materials.clone(),
-                        mesh: study.mesh.clone(),
-                        solver: study.solver.clone(),
+                        specimen,
+                        variant,
+                        load,
+                        materials,
+                        mesh,
+                        solver,
                         sweep_point: point.clone(),
+                        inputs,
                     };
-                    for (path, value, _) in point {
-                        apply(&mut case, path, *value, study);
-                    }
                     let mut name = Vec::new();
                     if multi_specimen {
                         name.push(s.name.clone());
@@ -80,7 +107,7 @@ pub fn expand(study: &Study) -> Vec<Case> {
             }
         }
     }
-    cases
+    Ok(cases)
 }
 
 /// The cartesian product of all sweeps (one empty point without sweeps).
@@ -100,28 +127,18 @@ fn sweep_points(study: &Study) -> Vec<Vec<(ParamPath, f64, String)>> {
     points
 }
 
-fn apply(case: &mut Case, path: &ParamPath, value: f64, study: &Study) {
+/// Set the swept `value` (SI) of `path` on its entity `e`.
+fn apply(e: &mut Entity, path: &ParamPath, value: f64, study: &Study) {
     let dim = study
         .sweeps
         .iter()
         .find(|s| &s.target == path)
         .map(|s| s.dim)
         .unwrap_or(super::units::Dimension::NONE);
-    let target: Option<&mut Entity> = match path.collection.as_str() {
-        "specimen" => (case.specimen.name == path.entity).then_some(&mut case.specimen),
-        "variant" => (case.variant.name == path.entity).then_some(&mut case.variant),
-        "load" => (case.load.name == path.entity).then_some(&mut case.load),
-        "material" => case.materials.iter_mut().find(|m| m.name == path.entity),
-        "mesh" => Some(&mut case.mesh),
-        "solver" => Some(&mut case.solver),
-        _ => None,
-    };
-    if let Some(e) = target {
-        // A swept value replaces a %BW value of the same field.
-        e.params.remove(&format!("{}_bw", path.field));
-        e.params
-            .insert(path.field.clone(), Param::Number(value, dim));
-    }
+    // A swept value replaces a %BW value of the same field.
+    e.params.remove(&format!("{}_bw", path.field));
+    e.params
+        .insert(path.field.clone(), Param::Number(value, dim));
 }
 
 #[cfg(test)]
@@ -143,7 +160,7 @@ sweep material.c.G = [10 MPa, 13.6 MPa]
     #[test]
     fn cases_multiply_and_are_named_stably() {
         let study = check_source(SRC).unwrap();
-        let cases = super::expand(&study);
+        let cases = super::expand(&study).unwrap();
         let names: Vec<&str> = cases.iter().map(|c| c.name.as_str()).collect();
         assert_eq!(
             names,
@@ -160,5 +177,16 @@ sweep material.c.G = [10 MPa, 13.6 MPa]
         );
         assert_eq!(cases[0].material("c").unwrap().number("G"), Some(10e6));
         assert_eq!(cases[1].material("c").unwrap().number("G"), Some(13.6e6));
+        // the typed inputs carry the swept value, in MPa
+        let crate::study::typed::Specimen::SyntheticHip(hip) = &cases[1].inputs.specimen else {
+            panic!("a hip");
+        };
+        assert_eq!(
+            hip.cartilage,
+            crate::study::typed::MaterialLaw::NeoHookeanIncompressible {
+                g: 13.6e6 * 1e-6,
+                k: 1000.0 * (13.6e6 * 1e-6)
+            }
+        );
     }
 }

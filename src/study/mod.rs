@@ -5,8 +5,10 @@ pub mod check;
 pub mod expand;
 pub mod model;
 pub mod schema;
+pub mod typed;
 pub mod units;
 
 pub use check::{check, check_source};
 pub use expand::{Case, expand};
 pub use model::{Calibration, CandidateEffect, Fit, Objective, Param, Study};
+pub use typed::{Inputs, ModelError};

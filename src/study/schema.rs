@@ -313,7 +313,6 @@ const LOAD_FIELDS: &[FieldSpec] = &[
     opt("force", Vector(D::FORCE)),
     opt("magnitude", Number(D::FORCE)),
     opt("direction", Vector(D::NONE)),
-    opt("flexion", Number(D::ANGLE)).bounded(FLEXION),
 ];
 
 const VARIANT_THICKNESS: &[FieldSpec] = &[opt("thickness", Number(D::LENGTH))];

@@ -288,3 +288,49 @@ mod tests {
         assert_eq!(format_si(0.025055, Dimension::LENGTH), "25.055 mm");
     }
 }
+
+/// The solver's units — mm, N, MPa, and degrees for the geometry's angles —
+/// and the one conversion between them and the study's SI (m, N, Pa, rad).
+/// The typed study model ([`super::typed`]) converts every input with it;
+/// stages convert their metrics back with it.
+pub mod solver {
+    /// Millimetres per metre.
+    pub const MM_PER_M: f64 = 1e3;
+
+    /// A length: m → mm.
+    pub fn length(m: f64) -> f64 {
+        m * MM_PER_M
+    }
+
+    /// A pressure or modulus: Pa → MPa.
+    pub fn pressure(pa: f64) -> f64 {
+        pa * 1e-6
+    }
+
+    /// An angle: rad → deg.
+    pub fn degrees(rad: f64) -> f64 {
+        rad.to_degrees()
+    }
+
+    /// A length back to SI: mm → m.
+    pub fn length_si(mm: f64) -> f64 {
+        mm / MM_PER_M
+    }
+
+    /// A position on the knee's sensor plane back to SI: mm → m, as the
+    /// factor 1e-3 (which can differ from [`length_si`]'s division in the
+    /// last bit; the film's sensel layout is built on it).
+    pub fn position_si(mm: f64) -> f64 {
+        mm * 1e-3
+    }
+
+    /// A pressure back to SI: MPa → Pa.
+    pub fn pressure_si(mpa: f64) -> f64 {
+        mpa * 1e6
+    }
+
+    /// An area back to SI: mm² → m².
+    pub fn area_si(mm2: f64) -> f64 {
+        mm2 * 1e-6
+    }
+}

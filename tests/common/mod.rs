@@ -132,6 +132,7 @@ pub fn study_case(study: &str, name: &str) -> arthro::study::Case {
         std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
     let study = arthro::study::check_source(&src).expect("the study checks");
     arthro::study::expand(&study)
+        .unwrap()
         .into_iter()
         .find(|c| c.name == name)
         .unwrap_or_else(|| panic!("no case `{name}` in {}", path.display()))

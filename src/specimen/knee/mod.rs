@@ -1,0 +1,437 @@
+//! The synthetic knee (`synthetic_knee`) of Day et al. (2024): the
+//! tibiofemoral joint with holes, grafts and pins under an axial load,
+//! solved by FE ([`fe`]) or DEA ([`crate::dea::knee`]) in one stage
+//! (geometry and mesh are cheap next to the solve), its film compared with
+//! the intact knee's across cases. The problem both solves take is
+//! [`recipe::KneeRecipe`] (mm, N, MPa, deg).
+
+pub mod fe;
+pub mod recipe;
+
+pub use fe::{compute_knee, knee_model};
+pub use recipe::{
+    DEFAULT_SENSOR_THRESHOLD, KneeBone, KneeCartilage, KneeContact, KneePayload, KneeRecipe,
+    default_sensor, knee_solver_settings,
+};
+
+use super::{Recipe, Step, from_params, newton_settings};
+use crate::geometry::knee::{Fill, Hole, HoleSite, KneeParams};
+use crate::measure::sensor;
+use crate::measure::{Metrics, Stage};
+use crate::mesh::knee::KneeMeshParams;
+use crate::stage::{Product, Progress, StageError};
+use crate::study::Case;
+use crate::study::typed::Specimen as TypedSpecimen;
+use crate::study::typed::{KneeFill, Load, MaterialLaw, Variant};
+use crate::study::units::solver::{length_si, position_si};
+use recipe::{check, err};
+use serde_json::json;
+use std::collections::BTreeMap;
+
+/// Source modules each knee stage's result depends on.
+const KNEE_CODE: &[&str] = &[
+    "src/geometry",
+    "src/mesh",
+    "src/fe",
+    "src/contact",
+    "src/measure",
+    "src/specimen/knee",
+    "src/specimen/mod",
+    "Cargo.lock",
+];
+const KNEE_DEA_CODE: &[&str] = &[
+    "src/dea",
+    "src/geometry",
+    "src/measure",
+    "src/specimen/knee",
+    "src/specimen/mod",
+    "Cargo.lock",
+];
+
+/// The synthetic knee as a [`super::Specimen`]: one solve stage (FE, or
+/// DEA with `method = dea`) that builds geometry and mesh, solves and
+/// reads the film; cross-case film comparisons with the intact knee.
+pub struct SyntheticKneeSpecimen;
+
+impl super::Specimen for SyntheticKneeSpecimen {
+    fn kind(&self) -> &'static str {
+        "synthetic_knee"
+    }
+
+    fn plan(&self, case: &Case) -> Vec<Step> {
+        vec![
+            knee_recipe(case)
+                .map_err(|e| (Stage::Solve, e))
+                .and_then(|r| match case.inputs.solver.method {
+                    crate::study::typed::Method::Dea => {
+                        Recipe::new(Stage::Solve, &json!({ "knee_dea": r }), KNEE_DEA_CODE)
+                    }
+                    crate::study::typed::Method::Fe => Recipe::new(Stage::Solve, &r, KNEE_CODE),
+                }),
+        ]
+    }
+
+    fn compute(
+        &self,
+        stage: Stage,
+        params: &serde_json::Value,
+        _upstream: Option<&[u8]>,
+        progress: &Progress<'_>,
+    ) -> Result<Product, StageError> {
+        match params.get("knee_dea") {
+            Some(r) => compute_knee_dea_stage(&from_params(stage, r)?),
+            None => compute_knee(&from_params(stage, params)?, progress),
+        }
+    }
+
+    fn code(&self) -> &'static [(Stage, &'static [&'static str])] {
+        &[(Stage::Solve, KNEE_CODE), (Stage::Solve, KNEE_DEA_CODE)]
+    }
+
+    fn compare(&self, cases: &[(&Case, Option<&[u8]>)]) -> Vec<Metrics> {
+        compare_knee_cases(cases)
+    }
+}
+
+/// The knee recipe of a study case (`synthetic_knee` specimen, `intact` /
+/// `defect` / `graft` / `pin` variant, `axial` load), or why it cannot be
+/// solved. Study values are SI; the recipe is in mm, MPa, deg. A hole's
+/// site flexion defaults to the load's flexion (drilled where it is
+/// loaded along its axis); a graft or pin without `recess` sits on the
+/// hole bottom (recess = depth − length, so "drilled 11.1 mm, 10 mm
+/// graft" is 1.1 mm below flush). Solver: the study's `tolerance` on residual and
+/// displacement (its square on energy), `max_iterations`, `load_steps`,
+/// Newton–Krylov with 10 GMRES iterations.
+pub fn knee_recipe(case: &Case) -> Result<KneeRecipe, String> {
+    let TypedSpecimen::SyntheticKnee(s) = &case.inputs.specimen else {
+        return Err(format!(
+            "specimen kind `{}` is not a synthetic knee",
+            case.inputs.specimen.kind()
+        ));
+    };
+    let mut knee = KneeParams {
+        seed: s.seed,
+        ..KneeParams::default()
+    };
+    if let Some(v) = s.placement_gap {
+        knee.placement_gap = v;
+    }
+    let cartilage = match s.cartilage {
+        MaterialLaw::NeoHookean { g, k } => KneeCartilage {
+            bulk_modulus: k,
+            shear_modulus: g,
+        },
+        ref other => {
+            return Err(format!(
+                "knee cartilage must be a compressible neo_hookean (G with K or nu), got {other:?}"
+            ));
+        }
+    };
+    let bone = if s.rigid_bone {
+        KneeBone::Rigid
+    } else {
+        KneeBone::BvtvScaled {
+            k: s.bone_k,
+            nu: s.bone_nu,
+        }
+    };
+    let Load::Axial { force, flexion_deg } = case.inputs.load else {
+        return Err(format!("knee load `{}` must be `axial`", case.load.name));
+    };
+    let Variant::Knee(hole) = &case.inputs.variant else {
+        return Err(format!(
+            "variant kind `{}` does not apply to a knee",
+            case.variant.kind
+        ));
+    };
+    // a fill sits on the hole bottom unless a recess is given
+    let holes = hole
+        .iter()
+        .map(|h| {
+            let seated = |recess: Option<f64>, length: f64| {
+                recess.unwrap_or_else(|| (h.depth - length).max(0.0))
+            };
+            Hole {
+                site: HoleSite {
+                    condyle: h.condyle,
+                    flexion_deg: h.site_flexion_deg.unwrap_or(flexion_deg),
+                    offset: h.offset,
+                },
+                diameter: h.diameter,
+                depth: h.depth,
+                fill: match h.fill {
+                    KneeFill::Empty => Fill::Empty,
+                    KneeFill::Graft {
+                        length,
+                        recess,
+                        bvtv,
+                    } => Fill::Graft {
+                        length,
+                        recess: seated(recess, length),
+                        bvtv,
+                    },
+                    KneeFill::Pin {
+                        length,
+                        recess,
+                        material,
+                    } => Fill::Pin {
+                        material,
+                        length,
+                        recess: seated(recess, length),
+                    },
+                },
+            }
+        })
+        .collect();
+    let m = &case.inputs.mesh;
+    let mesh = KneeMeshParams {
+        element_size: m.element_size,
+        cartilage_layers: m.cartilage_layers,
+        ..KneeMeshParams::coarse()
+    };
+    let mut settings = newton_settings(case);
+    settings.krylov_iterations = 10;
+    settings.displacement_tol = settings.residual_tol;
+    settings.energy_tol = settings.residual_tol * settings.residual_tol;
+    let recipe = KneeRecipe {
+        knee,
+        holes,
+        flexion_deg,
+        force,
+        cartilage,
+        bone,
+        mesh,
+        contact: KneeContact {
+            gap_tolerance: case.inputs.solver.gap_tolerance,
+            threshold: case.inputs.solver.pressure_threshold,
+        },
+        settings,
+        sensor: None,
+    };
+    check(&recipe).map_err(|e| e.message)?;
+    Ok(recipe)
+}
+
+/// The solve stage of a `synthetic_knee` case with `solver { method = dea }`:
+/// the knee DEA of the case's recipe with default options; metrics as the
+/// FE knee stage (no `newton_iterations`), payload a [`KneePayload`].
+pub fn compute_knee_dea_stage(recipe: &KneeRecipe) -> Result<Product, StageError> {
+    use crate::dea::knee::{KneeDeaOptions, compute_knee_dea, sample_geometry};
+    let opts = KneeDeaOptions::default();
+    let (sol, map) = compute_knee_dea(recipe, &opts).map_err(err)?;
+    let spec = recipe
+        .sensor
+        .clone()
+        .unwrap_or_else(|| default_sensor(&recipe.knee));
+    let summary = json!({
+        "method": "dea",
+        "model": "knee",
+        "flexion_deg": recipe.flexion_deg,
+        "holes": recipe.holes.len(),
+        "grid_spacing_mm": opts.spacing,
+        "bone_layer_mm": opts.bone_layer,
+        "approach_mm": sol.approach,
+        "sensor_rows": map.rows,
+        "sensor_cols": map.cols,
+    });
+    let hole_centres = sample_geometry(recipe, recipe.flexion_deg, &opts)
+        .map_err(err)?
+        .holes
+        .iter()
+        .map(|(c, _)| [position_si(c[0]), position_si(c[1])])
+        .collect();
+    let payload = serde_json::to_vec(&KneePayload {
+        tibial_pressure_field: sol.field.clone(),
+        sensor_spec: spec,
+        sensor_map: map,
+        hole_centres,
+    })
+    .map_err(err)?;
+    Ok(Product {
+        summary,
+        metrics: sol.metrics,
+        payload,
+    })
+}
+
+/// Radius of the disc around a hole in which [`compare_knee_cases`]
+/// compares a case's film with the intact one's, in hole diameters.
+pub const HOLE_DISC_DIAMETERS: f64 = 1.0;
+
+/// A sensel counts as part of a defect's low-pressure spot when it reads
+/// below this fraction of the intact reading there.
+pub const SPOT_FRACTION: f64 = 0.5;
+
+/// Cross-case metrics of knee cases, from their solve payloads (the run's products):
+/// each case with a hole or fill is compared with the `intact` case of the
+/// same specimen, load and sweep point (the paper's comparisons):
+/// * `sensor_ccc_vs_intact` — Lin's concordance correlation coefficient
+///   of the two film maps, all sensels (Day et al.: a repair "restores"
+///   the map when CCC ≥ 0.95);
+/// * `hole_force_change` — relative change of the film force inside a
+///   disc of one hole diameter radius around the (first) hole's
+///   projection, (F − F_intact) / F_intact;
+/// * `defect_spot_sensels` — equivalent diameter, in sensels, of the spot
+///   inside that disc where the film reads below half the intact reading
+///   (√(4N/π) for N such sensels; a 6.35 mm hole on a 1.27 mm film is
+///   ≈ 5 across).
+///
+/// Cases without a hole, without an intact partner, or whose solve
+/// failed get no entries.
+pub fn compare_knee_cases(cases: &[(&Case, Option<&[u8]>)]) -> Vec<Metrics> {
+    let payload = |p: Option<&[u8]>| p.and_then(|p| KneePayload::decode(p).ok());
+    let group = |c: &Case| {
+        (
+            c.specimen.name.clone(),
+            c.load.name.clone(),
+            c.sweep_label(),
+        )
+    };
+    let is_intact = |c: &Case| matches!(c.inputs.variant, Variant::Knee(None));
+    let mut intact: BTreeMap<(String, String, String), KneePayload> = BTreeMap::new();
+    for &(c, p) in cases {
+        if is_intact(c)
+            && let Some(p) = payload(p)
+        {
+            intact.entry(group(c)).or_insert(p);
+        }
+    }
+    cases
+        .iter()
+        .map(|&(c, p)| {
+            let mut m = Metrics::new();
+            let Variant::Knee(Some(hole)) = &c.inputs.variant else {
+                return m;
+            };
+            let (Some(reference), Some(p)) = (intact.get(&group(c)), payload(p)) else {
+                return m;
+            };
+            if let Some(d) = compare_maps(&p, reference, length_si(hole.diameter)) {
+                m.extend(d);
+            }
+            m
+        })
+        .collect()
+}
+
+/// The metrics of [`compare_knee_cases`] for one case's payload `p`
+/// against the intact `reference`, hole diameter in m; `None` when the
+/// two films differ in layout.
+fn compare_maps(p: &KneePayload, reference: &KneePayload, diameter: f64) -> Option<Metrics> {
+    let (a, b) = (&p.sensor_map, &reference.sensor_map);
+    if a.rows != b.rows || a.cols != b.cols || a.pitch != b.pitch || a.origin != b.origin {
+        return None;
+    }
+    let mut m = Metrics::new();
+    m.insert(
+        "sensor_ccc_vs_intact".into(),
+        sensor::ccc(&a.values, &b.values),
+    );
+    let Some(&centre) = p.hole_centres.first() else {
+        return Some(m);
+    };
+    let radius = HOLE_DISC_DIAMETERS * diameter;
+    let (mut f, mut f0, mut spot) = (0.0f64, 0.0f64, 0usize);
+    for r in 0..a.rows {
+        for col in 0..a.cols {
+            let x = a.sensel_centre(r, col);
+            if (x[0] - centre[0]).hypot(x[1] - centre[1]) > radius {
+                continue;
+            }
+            let (v, v0) = (a.values[r * a.cols + col], b.values[r * b.cols + col]);
+            f += v;
+            f0 += v0;
+            if v0 > 0.0 && v < SPOT_FRACTION * v0 {
+                spot += 1;
+            }
+        }
+    }
+    // equal pitch: the force ratio is the ratio of the reading sums
+    if f0 > 0.0 {
+        m.insert("hole_force_change".into(), (f - f0) / f0);
+    }
+    m.insert(
+        "defect_spot_sensels".into(),
+        (4.0 * spot as f64 / std::f64::consts::PI).sqrt(),
+    );
+    Some(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::measure::sensor::{PressureField, SensorSpec, TEKSCAN_4000_PITCH};
+
+    fn payload(values: impl Fn([f64; 2]) -> f64, holes: Vec<[f64; 2]>) -> KneePayload {
+        let spec = SensorSpec::centred(24, 24, TEKSCAN_4000_PITCH, [0.0, 0.0], 0.0);
+        let mut map = sensor::sense(
+            &spec,
+            &PressureField::from_quads(
+                vec![[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]],
+                vec![0.0; 4],
+                &[[0, 1, 2, 3]],
+            )
+            .unwrap(),
+        )
+        .unwrap();
+        for r in 0..map.rows {
+            for c in 0..map.cols {
+                map.values[r * map.cols + c] = values(map.sensel_centre(r, c));
+            }
+        }
+        KneePayload {
+            tibial_pressure_field: PressureField::from_quads(
+                vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+                vec![0.0; 4],
+                &[[0, 1, 2, 3]],
+            )
+            .unwrap(),
+            sensor_spec: spec,
+            sensor_map: map,
+            hole_centres: holes,
+        }
+    }
+
+    /// An empty 6.35 mm hole in a uniform 1 MPa film is a spot of
+    /// ≈ π (6.35/2)² / 1.27² ≈ 19.6 sensels: ≈ 5 across; the film force
+    /// within one diameter of the hole (≈ 78.5 sensels) drops by ≈ 25 %.
+    #[test]
+    fn a_hole_in_a_uniform_film_is_about_five_sensels_across() {
+        let intact = payload(|_| 1e6, Vec::new());
+        let r = 6.35e-3 / 2.0;
+        let defect = payload(
+            |x| if x[0].hypot(x[1]) < r { 0.0 } else { 1e6 },
+            vec![[0.0, 0.0]],
+        );
+        let m = compare_maps(&defect, &intact, 6.35e-3).unwrap();
+        // independent lattice count of the sensel centres in the spot and
+        // in the comparison disc
+        let map = &intact.sensor_map;
+        let (mut spot, mut disc) = (0usize, 0usize);
+        for row in 0..map.rows {
+            for col in 0..map.cols {
+                let x = map.sensel_centre(row, col);
+                spot += usize::from(x[0].hypot(x[1]) < r);
+                disc += usize::from(x[0].hypot(x[1]) <= 2.0 * r);
+            }
+        }
+        let d = m["defect_spot_sensels"];
+        assert_eq!(d, (4.0 * spot as f64 / std::f64::consts::PI).sqrt());
+        assert!((4.5..5.5).contains(&d), "{d}");
+        let change = m["hole_force_change"];
+        assert!(
+            (change + spot as f64 / disc as f64).abs() < 1e-12,
+            "{change}"
+        );
+        assert!(m["sensor_ccc_vs_intact"] < 0.95);
+        // identical maps: CCC 1 (uniform maps have zero variance: CCC is
+        // defined as 1 for equal maps), no spot, no change
+        let same = compare_maps(&intact, &intact, 6.35e-3).unwrap();
+        assert!(!same.contains_key("defect_spot_sensels"));
+        assert_eq!(same["sensor_ccc_vs_intact"], 1.0);
+        // a film of another layout is not compared
+        let mut other = intact.clone();
+        other.sensor_map.origin[0] += 1e-3;
+        assert!(compare_maps(&defect, &other, 6.35e-3).is_none());
+    }
+}

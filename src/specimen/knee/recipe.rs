@@ -1,0 +1,206 @@
+//! The knee problem of Day et al. (2024) as both of its solves take it
+//! (the FE solve in [`super::fe`], the DEA in [`crate::dea::knee`]): the
+//! synthetic joint's parameters, holes and fills, load, materials, mesh
+//! resolution, contact and Newton settings and the sensor, in mm, N, MPa
+//! and deg; and what a knee solve stores ([`KneePayload`], SI).
+
+use crate::fe::SolverSettings;
+use crate::geometry::knee::{Hole, KneeParams};
+use crate::measure::sensor::{self, PressureField, SensorSpec, TEKSCAN_4000_PITCH};
+use crate::mesh::knee::KneeMeshParams;
+use crate::stage::{Stage, StageError};
+use serde::{Deserialize, Serialize};
+
+/// Cartilage of Day et al. (2024): compressible neo-Hookean (MPa).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct KneeCartilage {
+    /// Bulk modulus K, MPa (Day 2024: 16.67).
+    pub bulk_modulus: f64,
+    /// Shear modulus G, MPa (Day 2024: 1.37).
+    pub shear_modulus: f64,
+}
+
+/// Bone model of the knee.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum KneeBone {
+    /// Rigid bones: femoral bone (and grafts, rigid pins) on the loaded
+    /// femoral body, tibial bone on a fixed body.
+    Rigid,
+    /// St Venant–Kirchhoff bone with E = `k`·BV/TV per element (the mesh's
+    /// BV/TV field; grafts their own BV/TV).
+    BvtvScaled {
+        /// Modulus per unit BV/TV, MPa (Day 2024: 100.5).
+        k: f64,
+        /// Poisson's ratio (assumption: 0.3).
+        nu: f64,
+    },
+}
+
+/// Contact settings of the knee solve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct KneeContact {
+    /// Augmented-Lagrangian gap tolerance, mm.
+    pub gap_tolerance: f64,
+    /// Contact threshold for the FE area and mean pressure, MPa.
+    pub threshold: f64,
+}
+
+/// Everything the knee solve needs (mm, N, MPa, deg).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KneeRecipe {
+    /// Synthetic knee parameters.
+    pub knee: KneeParams,
+    /// Holes with their fills (empty: intact).
+    pub holes: Vec<Hole>,
+    /// Flexion angle of the femur, deg.
+    pub flexion_deg: f64,
+    /// Axial load on the femur along −z, N.
+    pub force: f64,
+    /// Cartilage law.
+    pub cartilage: KneeCartilage,
+    /// Bone law.
+    pub bone: KneeBone,
+    /// Mesh resolution.
+    pub mesh: KneeMeshParams,
+    /// Contact settings.
+    pub contact: KneeContact,
+    /// Newton settings.
+    pub settings: SolverSettings,
+    /// Sensor (SI: m, Pa, in the plateau plane); `None`: the default grid
+    /// of [`default_sensor`].
+    pub sensor: Option<SensorSpec>,
+}
+
+/// Newton settings of the knee: Newton–Krylov with 10 GMRES iterations
+/// (without them Newton converges linearly: 249 iterations instead of 51
+/// for the rigid-bone intact case), a first load step of 1/16 (from point
+/// contact; 1/4 fails and is cut back twice), up to 40 iterations per step,
+/// relative tolerances 1e-6 on residual and displacement and 1e-12 on
+/// energy (the force balance is then ~1e-6 of the load).
+pub fn knee_solver_settings() -> SolverSettings {
+    SolverSettings {
+        krylov_iterations: 10,
+        initial_step: 0.0625,
+        max_iterations: 40,
+        residual_tol: 1e-6,
+        displacement_tol: 1e-6,
+        energy_tol: 1e-12,
+        ..SolverSettings::default()
+    }
+}
+
+impl Default for KneeRecipe {
+    /// The intact default knee at 0° under 500 N, Day et al. (2024)
+    /// materials, coarse mesh (the density verified so far), gap
+    /// tolerance 2e-3 mm (on the intact 0° case 1e-3 gives the same FE and
+    /// film areas and peak to the printed 0.1 mm² and 0.01 MPa, with 19
+    /// augmentations instead of 7), threshold 0.1 MPa, the default sensor.
+    fn default() -> Self {
+        Self {
+            knee: KneeParams::default(),
+            holes: Vec::new(),
+            flexion_deg: 0.0,
+            force: 500.0,
+            cartilage: KneeCartilage {
+                bulk_modulus: 16.67,
+                shear_modulus: 1.37,
+            },
+            bone: KneeBone::BvtvScaled { k: 100.5, nu: 0.3 },
+            mesh: KneeMeshParams::coarse(),
+            contact: KneeContact {
+                gap_tolerance: 2e-3,
+                threshold: 0.1,
+            },
+            settings: knee_solver_settings(),
+            sensor: None,
+        }
+    }
+}
+
+/// Detection threshold of the default sensor, Pa (0.1 MPa).
+pub const DEFAULT_SENSOR_THRESHOLD: f64 = 0.1e6;
+
+/// The default Tekscan 4000-like sensor of a knee (module docs): 1.27 mm
+/// pitch, centred on the bounding box of the two tibial compartments,
+/// covering it with one sensel of margin on every side, threshold 0.1 MPa.
+pub fn default_sensor(p: &KneeParams) -> SensorSpec {
+    let (m, l) = (&p.medial_plateau, &p.lateral_plateau);
+    let x0 = (m.centre_x - m.semi_ml).min(l.centre_x - l.semi_ml);
+    let x1 = (m.centre_x + m.semi_ml).max(l.centre_x + l.semi_ml);
+    let y0 = (m.centre_y - m.semi_ap).min(l.centre_y - l.semi_ap);
+    let y1 = (m.centre_y + m.semi_ap).max(l.centre_y + l.semi_ap);
+    let pitch = TEKSCAN_4000_PITCH;
+    let n = |len_mm: f64| ((len_mm * 1e-3 / pitch).ceil().max(1.0) as usize) + 2;
+    let mut s = SensorSpec::centred(
+        n(y1 - y0),
+        n(x1 - x0),
+        pitch,
+        [0.5 * (x0 + x1) * 1e-3, 0.5 * (y0 + y1) * 1e-3],
+        0.0,
+    );
+    s.threshold = DEFAULT_SENSOR_THRESHOLD;
+    s
+}
+
+/// `x` (m) of the line between the medial and lateral compartments.
+pub fn midline(p: &KneeParams) -> f64 {
+    let (m, l) = (&p.medial_plateau, &p.lateral_plateau);
+    0.5 * ((m.centre_x + m.semi_ml) + (l.centre_x - l.semi_ml)) * 1e-3
+}
+
+pub(crate) fn err(e: impl std::fmt::Display) -> StageError {
+    StageError::new(Stage::Solve, e)
+}
+
+pub fn check(recipe: &KneeRecipe) -> Result<(), StageError> {
+    let pos = |v: f64| v.is_finite() && v > 0.0;
+    if !pos(recipe.force) {
+        return Err(err(format!(
+            "knee load must be finite and > 0 N, got {}",
+            recipe.force
+        )));
+    }
+    let c = recipe.cartilage;
+    if !(pos(c.bulk_modulus) && pos(c.shear_modulus)) {
+        return Err(err("cartilage moduli must be finite and > 0"));
+    }
+    if let KneeBone::BvtvScaled { k, nu } = recipe.bone
+        && !(pos(k) && nu.is_finite() && (-1.0..0.5).contains(&nu))
+    {
+        return Err(err(
+            "bone: k must be finite and > 0, Poisson's ratio in (−1, 0.5)",
+        ));
+    }
+    if !(pos(recipe.contact.gap_tolerance)
+        && recipe.contact.threshold.is_finite()
+        && recipe.contact.threshold >= 0.0)
+    {
+        return Err(err(
+            "contact: gap tolerance must be > 0, threshold finite and ≥ 0",
+        ));
+    }
+    Ok(())
+}
+
+/// What [`compute_knee`] stores as payload (SI).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KneePayload {
+    /// Nodal tibial contact pressure (Pa) on the reference tibial contact
+    /// surface projected onto the plateau plane (m).
+    pub tibial_pressure_field: PressureField,
+    /// The sensor that was applied.
+    pub sensor_spec: SensorSpec,
+    /// Its reading.
+    pub sensor_map: sensor::SensorMap,
+    /// Plateau-plane position (m) of each hole's drilling point, projected
+    /// along the load axis (the hole axis at the case's flexion).
+    #[serde(default)]
+    pub hole_centres: Vec<[f64; 2]>,
+}
+
+impl KneePayload {
+    /// Decode a knee solve payload.
+    pub fn decode(payload: &[u8]) -> Result<Self, StageError> {
+        serde_json::from_slice(payload).map_err(|e| err(format!("knee payload: {e}")))
+    }
+}
