@@ -258,7 +258,18 @@ fn metric_of(case: &CaseResult, metric: &str) -> Result<f64, String> {
         return Ok(*v);
     }
     let stage = measure::metric(metric).map(|s| s.stage);
-    let status = stage.and_then(|s| case.stage_status(s));
+    let mut status = stage.and_then(|s| case.stage_status(s));
+    // a stage skipped (or absent) because one upstream failed: name that one
+    let mut stage = stage;
+    if matches!(status, Some(Status::Skipped) | None)
+        && let Some(first) = case
+            .stages
+            .iter()
+            .find(|s| matches!(s.status, Status::Failed(_) | Status::NotComputable(_)))
+    {
+        stage = Some(first.stage);
+        status = Some(&first.status);
+    }
     Err(match (stage, status) {
         (Some(s), Some(Status::NotComputable(r))) => {
             format!("{metric} needs the {} stage: {r}", s.name())

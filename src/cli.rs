@@ -413,34 +413,20 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path, wide: bool) -> Result
     let run = record::RunId::reserve(&runs_dir.join(&s.name), started, ".mcap")
         .map_err(|e| format!("error: could not take a run id: {e}"))?;
     let path = run.log().to_path_buf();
-    if !run_calibrations(file, &s, &pipeline, &opts, &path, &mut messages) {
-        failed = true;
-    }
-    // The outputs are built on a pool of `--jobs` threads; each part is
-    // collected in case order, so the files do not depend on scheduling.
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs.max(1))
-        .build()
-        .map_err(|e| format!("error: could not start {} worker threads: {e}", opts.jobs))?;
-    let fields = pool.install(|| report::hip::hip_pressure_fields(&report));
-    if !fields.is_empty() {
-        let (scenes, pictures) = pool.install(|| {
-            rayon::join(
-                || hip_scenes(&fields),
-                || hip_figures(&s, &report, &fields, &path),
-            )
-        });
-        messages.extend(scenes);
-        for (file, r) in pictures {
-            match r {
-                Ok(()) => println!("figure: {file}"),
-                Err(e) => eprintln!("warning: could not draw {file}: {e}"),
-            }
+    let quiet = opts.quiet;
+    let progress = |line: &str| {
+        if !quiet {
+            eprintln!("{line}");
         }
-    }
-    let knee = report::knee::knee_cases(&report);
-    knee_outputs(&s.name, &knee, &path, &mut messages);
-    pool.install(|| paraview_outputs(&path, &fields, &knee));
+    };
+    let (calibrations, lines, ok) =
+        diagnosis::calibrate::run_study_calibrations(file, &s, &pipeline, &opts, &path, &progress);
+    messages.extend(calibrations);
+    print_lines(&lines);
+    failed |= !ok;
+    let outputs = report::outputs::run_outputs(&s, &report, &path, opts.jobs)?;
+    messages.extend(outputs.messages);
+    print_lines(&outputs.lines);
     let path = run
         .write_log(&messages)
         .map_err(|e| format!("error: could not write the run log: {e}"))?;
@@ -452,210 +438,13 @@ fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path, wide: bool) -> Result
     })
 }
 
-/// The Foxglove pressure scene of each hip case, for the run log (in case
-/// order, one colour scale over all cases).
-fn hip_scenes(fields: &[report::hip::HipPressureField]) -> Vec<(String, serde_json::Value)> {
-    use rayon::prelude::*;
-    let vmax = fields
-        .iter()
-        .flat_map(|f| f.values.iter().copied())
-        .fold(0.0f64, f64::max);
-    fields
-        .par_iter()
-        .map(|f| {
-            // Foxglove expects metres
-            let v: Vec<[f64; 3]> = f
-                .vertices
-                .iter()
-                .map(|x| [x[0] * 1e-3, x[1] * 1e-3, x[2] * 1e-3])
-                .collect();
-            (
-                record::foxglove::SCENE_TOPIC.to_string(),
-                record::foxglove::scene_update(
-                    &f.case,
-                    "pelvis",
-                    &v,
-                    &f.triangles,
-                    &f.values,
-                    vmax,
-                ),
-            )
-        })
-        .collect()
-}
-
-/// Draw the hip figures beside the run log `path` (Fig. 3 pressure maps,
-/// Fig. 4 bar charts, each as PNG and SVG), in parallel; returns each file
-/// with its outcome, in a fixed order.
-fn hip_figures(
-    s: &Study,
-    report: &runner::RunReport,
-    fields: &[report::hip::HipPressureField],
-    path: &Path,
-) -> Vec<(String, Result<(), report::figures::FigureError>)> {
-    use rayon::prelude::*;
-    let stem = path.with_extension("");
-    let figure = |suffix: &str| format!("{}-{suffix}", stem.display());
-    let published = report::hip::published_values(s);
-    let bars = [
-        ("peak_pressure", "Peak contact pressure (MPa)", 1e-6, "peak"),
-        ("mean_pressure", "Mean contact pressure (MPa)", 1e-6, "mean"),
-        ("contact_area", "Contact area (mm²)", 1e6, "area"),
-    ];
-    // index 0 is the pressure maps, 1.. the bar charts; each as PNG and SVG
-    (0..=bars.len())
-        .into_par_iter()
-        .flat_map_iter(|i| {
-            if i == 0 {
-                let maps = report::hip::pressure_maps(&s.name, report, fields);
-                return report::figures::write_maps(&maps, &figure("pressure-maps"));
-            }
-            let (metric, label, factor, suffix) = bars[i - 1];
-            let mut chart = report::hip::metric_bars(report, metric, label, factor, &published);
-            chart.title = format!("{}: {label}", s.name);
-            report::figures::write_bars(&chart, &figure(suffix))
-        })
-        .collect()
-}
-
-/// Run the study's `calibrate` statements after its cases: each fit's
-/// progress (unless quiet), result table, a `/calibration` message for the
-/// run log and `<stamp>-calibration-<name>.json` beside it. Returns false
-/// when a calibration could not run (its error is printed).
-fn run_calibrations(
-    file: &Path,
-    s: &Study,
-    pipeline: &StandardPipeline,
-    opts: &RunOptions,
-    run_log: &Path,
-    messages: &mut Vec<(String, serde_json::Value)>,
-) -> bool {
-    use crate::diagnosis::calibrate::{CalibrationResult, Evaluation, calibrate};
-    let mut ok = true;
-    let base = file.parent().unwrap_or(Path::new("."));
-    for cal in &s.calibrations {
-        if opts.only.is_some() {
-            println!(
-                "calibration `{}` skipped: --only runs a subset of the cases",
-                cal.name
-            );
-            continue;
+/// Print a report's lines: output on stdout, warnings on stderr.
+fn print_lines(lines: &[report::outputs::Line]) {
+    for l in lines {
+        match l {
+            report::outputs::Line::Out(t) => println!("{t}"),
+            report::outputs::Line::Warn(t) => eprintln!("{t}"),
         }
-        let data = base.join(&cal.measured);
-        let measured = match diagnosis::measured::read_measured(&data) {
-            Ok(m) => m,
-            Err(e) => {
-                eprintln!("error: calibration `{}`: {e}", cal.name);
-                ok = false;
-                continue;
-            }
-        };
-        let count = std::cell::Cell::new(0usize);
-        let units: Vec<(&str, f64)> = cal.fits.iter().map(|f| f.dim.display_unit()).collect();
-        let show = |x: &[f64]| -> String {
-            cal.fits
-                .iter()
-                .zip(x)
-                .zip(&units)
-                .map(|((f, v), (u, k))| format!("{} = {:.6} {u}", f.target, v * k))
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
-        let progress = |e: &Evaluation| {
-            count.set(count.get() + 1);
-            if !opts.quiet {
-                eprintln!(
-                    "calibrate {}: evaluation {}: {} -> {} = {:.6e} ({} stages computed)",
-                    cal.name,
-                    count.get(),
-                    show(&e.params),
-                    cal.objective.name(),
-                    e.objective,
-                    e.computed
-                );
-            }
-        };
-        let r: CalibrationResult = match calibrate(s, cal, &measured, pipeline, opts, &progress) {
-            Ok(r) => r,
-            Err(e) => {
-                eprintln!("error: {e}");
-                ok = false;
-                continue;
-            }
-        };
-        println!();
-        print!("{}", report::calibration_table(&r, &units));
-        let json = serde_json::to_value(&r).unwrap_or_default();
-        messages.push(("/calibration".to_string(), json.clone()));
-        let out = PathBuf::from(format!(
-            "{}-calibration-{}.json",
-            run_log.with_extension("").display(),
-            cal.name
-        ));
-        let text = format!(
-            "{}\n",
-            serde_json::to_string_pretty(&json).unwrap_or_default()
-        );
-        match report::paraview::write_atomic(&out, text.as_bytes()) {
-            Ok(()) => println!("calibration: {}", out.display()),
-            Err(e) => eprintln!("warning: could not write {}: {e}", out.display()),
-        }
-    }
-    ok
-}
-
-/// The knee outputs of a run whose log goes to `run_log`: one
-/// `foxglove.Grid` of the film per solved knee case (appended to
-/// `messages`), and the figures `<stamp>-knee-maps.png`/`.svg` (Day 2024
-/// Fig. 7) and `<stamp>-knee-areas.png`/`.svg` (Fig. 8), where unsolved cases show as not
-/// computed. Nothing when no knee case has a result; a figure that cannot
-/// be drawn is a warning.
-fn knee_outputs(
-    study: &str,
-    knee: &[report::knee::KneeCase],
-    run_log: &Path,
-    messages: &mut Vec<(String, serde_json::Value)>,
-) {
-    if knee.iter().all(|c| c.payload.is_none()) {
-        return;
-    }
-    for p in knee.iter().filter_map(|c| c.payload.as_ref()) {
-        messages.push((
-            record::foxglove::GRID_TOPIC.to_string(),
-            record::foxglove::sensor_grid("tibia", &p.sensor_map),
-        ));
-    }
-    let stem = run_log.with_extension("");
-    let figure = |suffix: &str| format!("{}-{suffix}", stem.display());
-    let maps =
-        report::figures::write_maps(&report::knee::knee_maps(study, knee), &figure("knee-maps"));
-    let areas = report::figures::write_bars(
-        &report::knee::knee_area_bars(study, knee),
-        &figure("knee-areas"),
-    );
-    for (file, r) in maps.into_iter().chain(areas) {
-        match r {
-            Ok(()) => println!("figure: {file}"),
-            Err(e) => eprintln!("warning: could not draw {file}: {e}"),
-        }
-    }
-}
-
-/// The ParaView files of a run whose log goes to `run_log`: one `.vtu` per
-/// solved hip or knee case and a `.pvd` collection of them
-/// ([`report::paraview::write_pressure_vtus`]); a failure is a warning.
-fn paraview_outputs(
-    run_log: &Path,
-    hip: &[report::hip::HipPressureField],
-    knee: &[report::knee::KneeCase],
-) {
-    match report::paraview::write_pressure_vtus(&run_log.with_extension(""), hip, knee) {
-        Ok(files) => {
-            if let Some(pvd) = files.last() {
-                println!("paraview: {} ({} cases)", pvd.display(), files.len() - 1);
-            }
-        }
-        Err(e) => eprintln!("warning: could not write the ParaView files: {e}"),
     }
 }
 

@@ -33,15 +33,15 @@ fn run_show_export_and_cache_commands() {
     );
     assert!(err.contains(" geometry (+2 cases): computed in "), "{err}");
     assert!(err.contains("Newton iteration"), "{err}");
-    assert!(err.contains("(5 of 5 stages done)"), "{err}");
+    assert!(err.contains("(8 of 8 stages done)"), "{err}");
     assert!(out.contains("ssm/walking"), "{out}");
     assert!(out.contains("[reproduced] table2_femur_sphere"), "{out}");
     assert!(
         out.contains("[not yet computable] rigid_bone_peak"),
         "{out}"
     );
-    // one geometry, one mesh, three FE contact solves
-    assert!(out.contains("stages: 5 computed"), "{out}");
+    // one geometry, one mesh, three FE contact solves and their measures
+    assert!(out.contains("stages: 8 computed"), "{out}");
     let maps = out
         .lines()
         .find_map(|l| {
@@ -84,7 +84,7 @@ fn run_show_export_and_cache_commands() {
 
     let (ok, out, err) = arthro(dir.path(), &["run", "-q", "--only", "ssm/*", study]);
     assert!(ok);
-    assert!(out.contains("stages: 5 hit"), "{out}");
+    assert!(out.contains("stages: 8 hit"), "{out}");
     assert!(err.is_empty(), "--quiet printed: {err}");
 
     // The outputs are built in parallel: one and two threads write the same
@@ -263,7 +263,7 @@ fn run_calibrates_and_logs_the_fit() {
 
     let (ok, again, err) = arthro(dir.path(), &["run", "--quiet", study]);
     assert!(ok, "{again}\n{err}");
-    assert!(again.contains("stages: 3 hit"), "{again}");
+    assert!(again.contains("stages: 6 hit"), "{again}");
     assert!(again.contains("; 0 stages computed"), "{again}");
 }
 

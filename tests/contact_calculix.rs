@@ -586,7 +586,9 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
     // arthro, exactly as the runner does it
     let quiet = |_: &str| {};
     let t0 = Instant::now();
-    let arthro = stages::solve_hip_fe(&up.mesh, &model, &slave, &master, &recipe, &quiet);
+    let threshold = case.inputs.solver.pressure_threshold;
+    let arthro = stages::solve_hip_fe(&up.mesh, &model, &slave, &master, &recipe, &quiet)
+        .and_then(|p| stages::with_measures(p, threshold));
     let t_arthro = t0.elapsed().as_secs_f64();
     let arthro = match arthro {
         Ok(p) => p,
@@ -666,7 +668,7 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
         let (mut peak, mut area) = (0.0f64, 0.0);
         for (_, p, a) in stages::face_mean_pressures(&up.mesh, faces, &nodal, &x) {
             peak = peak.max(p);
-            if p > recipe.hip_fe.threshold {
+            if p > threshold {
                 area += a;
             }
         }
@@ -700,7 +702,7 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
         .fold(0.0f64, f64::max);
     // arthro's measure from ccx's nodal stress, over the faces above the
     // threshold
-    let thr = recipe.hip_fe.threshold;
+    let thr = threshold;
     let (mut peak, mut area, mut load) = (0.0f64, 0.0, 0.0);
     let faces = &up.mesh.face_sets["acetabular_articular"];
     for (_, p, a) in stages::face_mean_pressures(&up.mesh, faces, &cc.pressure, &x) {

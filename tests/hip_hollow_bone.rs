@@ -58,8 +58,13 @@ fn hollow_shells_bend_and_spread_the_contact() {
     }
 
     let quiet = |_: &str| {};
+    let t = hollow.inputs.solver.pressure_threshold;
     let b = stages::compute_hip_fe(&up, &rb, &quiet).expect("backed solve");
     let h = stages::compute_hip_fe(&up, &rh, &quiet).expect("hollow solve");
+    let (b, h) = (
+        stages::with_measures(b, t).unwrap(),
+        stages::with_measures(h, t).unwrap(),
+    );
     for p in [&b, &h] {
         let f = p.metrics["contact_force"] / p.metrics["applied_force"];
         assert!((f - 1.0).abs() < 1e-4, "contact / applied = {f}");

@@ -220,9 +220,13 @@ fn day2024_study_cases_plan_knee_recipes() {
                 case.name
             );
         }
+        // one solve (geometry, mesh and FE in one) and its measure
         let plan = StandardPipeline.plan(case);
-        assert_eq!(plan.len(), 1, "{}", case.name);
+        assert_eq!(plan.len(), 2, "{}", case.name);
         assert!(matches!(&plan[0], StagePlan::Run(p) if p.params.get("knee").is_some()));
+        assert!(
+            matches!(&plan[1], StagePlan::Run(p) if p.stage == arthro::measure::Stage::Measure)
+        );
     }
     let names: Vec<&str> = cases.iter().map(|c| c.name.as_str()).collect();
     assert!(names.contains(&"defect/flex10"), "{names:?}");

@@ -99,9 +99,18 @@ impl Pipeline for SyntheticKnee {
     fn compute(
         &self,
         stage: &PlannedStage,
-        _upstream: Option<&[u8]>,
+        upstream: Option<&[u8]>,
         _progress: &runner::Progress<'_>,
     ) -> Result<Product, StageError> {
+        // the synthetic solve below measures too: its measure stage passes
+        // the film on
+        if stage.stage == Stage::Measure {
+            return Ok(Product {
+                summary: serde_json::json!({"synthetic": true}),
+                metrics: arthro::measure::Metrics::new(),
+                payload: upstream.unwrap_or_default().to_vec(),
+            });
+        }
         let r: KneeRecipe = serde_json::from_value(stage.params.clone()).unwrap();
         let pin = r
             .holes

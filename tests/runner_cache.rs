@@ -77,7 +77,7 @@ fn rerun_hits_everything_and_records_identical_results() {
             .all(|p| p.2 == "computed" || p.2 == "hit")
     );
     // Geometry and mesh are shared by both loads: computed once each per
-    // variant; the (DEA) solve once per case.
+    // variant; the (DEA) solve and its measure once per case.
     let computed: std::collections::BTreeSet<_> = first
         .cases
         .iter()
@@ -85,7 +85,7 @@ fn rerun_hits_everything_and_records_identical_results() {
         .filter(|s| s.status == Status::Computed)
         .map(|s| s.key)
         .collect();
-    assert_eq!(computed.len(), 8, "{:?}", statuses(&first));
+    assert_eq!(computed.len(), 12, "{:?}", statuses(&first));
 
     let second = runner::run(&s, &StandardPipeline, &opts(dir.path(), 2)).unwrap();
     assert!(
@@ -130,11 +130,16 @@ fn a_change_recomputes_only_what_depends_on_it() {
     let dir = tempfile::tempdir().unwrap();
     runner::run(&study(STUDY), &StandardPipeline, &opts(dir.path(), 2)).unwrap();
 
-    // A material parameter: only the solves depend on it.
+    // A material parameter: only the solves (and so their measures) depend
+    // on it.
     let changed = STUDY.replace("G = 13.6 MPa", "G = 10 MPa");
     let r = runner::run(&study(&changed), &StandardPipeline, &opts(dir.path(), 2)).unwrap();
     for (case, stage, st) in pattern(&r) {
-        let expect = if stage == "solve" { "computed" } else { "hit" };
+        let expect = if stage == "solve" || stage == "measure" {
+            "computed"
+        } else {
+            "hit"
+        };
         assert_eq!(st, expect, "{case} {stage}");
     }
 

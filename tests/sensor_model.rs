@@ -3,9 +3,9 @@
 //!
 //! Run with `--nocapture` to see the measured errors each test prints.
 
+use arthro::measure::iscan::{PressureUnit, read_iscan, write_iscan};
 use arthro::measure::sensor::{
-    Compartment, Compartments, Mask, Noise, PressureField, PressureUnit, SensorError, SensorSpec,
-    ccc, read_iscan, sense, write_iscan,
+    Compartment, Compartments, Mask, Noise, PressureField, SensorError, SensorSpec, ccc, sense,
 };
 use std::f64::consts::PI;
 

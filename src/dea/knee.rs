@@ -177,6 +177,55 @@ pub struct KneeDeaSolution {
     /// Grid shape (nx, ny), corner (m) and spacing (m) of `field`'s vertices,
     /// for fast point evaluation ([`KneeDeaSolution::pressure_at`]).
     pub grid: ([usize; 2], [f64; 2], f64),
+    /// The grid's columns and the compartments' midline (mm), for
+    /// [`field_metrics`].
+    pub lines: GridLines,
+}
+
+/// The columns of a DEA grid and the line between the compartments (mm):
+/// what the per-compartment measures of its field need.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GridLines {
+    /// `x` of the first column, mm.
+    pub origin_x: f64,
+    /// Columns.
+    pub nx: usize,
+    /// Column spacing, mm.
+    pub spacing: f64,
+    /// `x` of the midline between the compartments, mm.
+    pub midline: f64,
+}
+
+/// The threshold measures of a DEA pressure field (`threshold` in Pa):
+/// `contact_area` (whole, medial, lateral: the grid nodes on either side of
+/// the midline) and `mean_pressure`.
+pub fn field_metrics(
+    field: &PressureField,
+    g: &GridLines,
+    threshold: f64,
+) -> Result<Metrics, SensorError> {
+    let whole = field.measures(threshold)?;
+    let mut per = Vec::new();
+    for side in 0..2u8 {
+        let mut v = field.values.clone();
+        for (idx, val) in v.iter_mut().enumerate() {
+            let x = g.origin_x + (idx % g.nx) as f64 * g.spacing;
+            if (x < g.midline) != (side == 0) {
+                *val = 0.0;
+            }
+        }
+        let fs = PressureField {
+            values: v,
+            ..field.clone()
+        };
+        per.push(fs.measures(threshold)?);
+    }
+    let mut metrics = Metrics::new();
+    metrics.insert("contact_area".into(), whole.loaded_area);
+    metrics.insert("contact_area_medial".into(), per[0].loaded_area);
+    metrics.insert("contact_area_lateral".into(), per[1].loaded_area);
+    metrics.insert("mean_pressure".into(), whole.mean_pressure);
+    Ok(metrics)
 }
 
 impl KneeDeaSolution {
@@ -458,37 +507,23 @@ pub fn solve_knee_dea(
         peak = peak.max(p);
     }
     let field = grid_field(geo, values)?;
-    let mut metrics = Metrics::new();
-    let threshold = recipe.contact.threshold * 1e6;
-    let whole = field.measures(threshold)?;
-    let mut per = Vec::new();
-    for side in 0..2u8 {
-        let mut v = field.values.clone();
-        for (idx, val) in v.iter_mut().enumerate() {
-            let x = geo.origin[0] + (idx % geo.nx) as f64 * h;
-            if (x < geo.midline) != (side == 0) {
-                *val = 0.0;
-            }
-        }
-        let fs = PressureField {
-            values: v,
-            ..field.clone()
-        };
-        per.push(fs.measures(threshold)?);
-    }
-    metrics.insert("contact_area".into(), whole.loaded_area);
-    metrics.insert("contact_area_medial".into(), per[0].loaded_area);
-    metrics.insert("contact_area_lateral".into(), per[1].loaded_area);
+    let lines = GridLines {
+        origin_x: geo.origin[0],
+        nx: geo.nx,
+        spacing: h,
+        midline: geo.midline,
+    };
+    let mut metrics = field_metrics(&field, &lines, recipe.measure.threshold * 1e6)?;
     metrics.insert("contact_force".into(), fc[0] + fc[1]);
     metrics.insert("contact_force_medial".into(), fc[0]);
     metrics.insert("contact_force_lateral".into(), fc[1]);
     metrics.insert("applied_force".into(), f);
     metrics.insert("peak_pressure".into(), peak * 1e6);
-    metrics.insert("mean_pressure".into(), whole.mean_pressure);
     Ok(KneeDeaSolution {
         approach: w,
         field,
         metrics,
+        lines,
         grid: (
             [geo.nx, geo.ny],
             [geo.origin[0] * 1e-3, geo.origin[1] * 1e-3],
@@ -566,6 +601,7 @@ pub fn compute_knee_dea(
     let geo = sample_geometry(recipe, recipe.flexion_deg, opts)?;
     let mut sol = solve_knee_dea(&geo, recipe, &KneeDeaAdjust::default(), opts)?;
     let spec = recipe
+        .measure
         .sensor
         .clone()
         .unwrap_or_else(|| default_sensor(&recipe.knee));

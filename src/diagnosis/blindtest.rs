@@ -235,6 +235,7 @@ pub fn synthesize(
             .map_err(err)?;
         let sol = solve_knee_dea(&geo, recipe, &a.model, &opts).map_err(err)?;
         let spec = recipe
+            .measure
             .sensor
             .clone()
             .unwrap_or_else(|| default_sensor(&recipe.knee));

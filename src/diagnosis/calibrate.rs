@@ -16,9 +16,10 @@
 use super::measured::{Measured, MeasuredErrors};
 use crate::measure::sensor;
 use crate::runner::{self, Pipeline, RunOptions, Status};
-use crate::study::{Calibration, Objective, Study};
+use crate::study::{Calibration, Objective, Study, units};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 
 /// Why a calibration could not run.
 #[derive(Debug, thiserror::Error)]
@@ -525,6 +526,7 @@ fn sensor_grid(study: &Study) -> Option<(usize, usize, f64)> {
         .find(|c| c.specimen.kind == "synthetic_knee")?;
     let r = crate::runner::knee::knee_recipe(&case).ok()?;
     let spec = r
+        .measure
         .sensor
         .clone()
         .unwrap_or_else(|| crate::runner::knee::default_sensor(&r.knee));
@@ -643,6 +645,175 @@ fn outcome(
         computed,
         failure: None,
     })
+}
+
+/// A calibration's result: the fitted values with their standard errors,
+/// the objective before and after, and measured against modelled per
+/// case. `units` gives each parameter's display unit and SI factor.
+pub fn calibration_table(r: &CalibrationResult, units: &[(&str, f64)]) -> String {
+    let mut out = String::new();
+    let computed: usize = r.trajectory.iter().map(|e| e.computed).sum();
+    let _ = writeln!(
+        out,
+        "calibration `{}` (objective {}, {} case{}: {})",
+        r.name,
+        r.objective,
+        r.cases.len(),
+        if r.cases.len() == 1 { "" } else { "s" },
+        r.cases.join(", ")
+    );
+    for (k, p) in r.parameters.iter().enumerate() {
+        let (u, f) = units.get(k).copied().unwrap_or(("", 1.0));
+        let se = r.standard_error.as_ref().map_or(String::new(), |s| {
+            format!(" ± {}", units::format_number(s[k] * f))
+        });
+        let _ = writeln!(
+            out,
+            "    {p} = {}{se} {u}   (bounds {} – {} {u})",
+            units::format_number(r.best[k] * f),
+            units::format_number(r.bounds[k][0] * f),
+            units::format_number(r.bounds[k][1] * f),
+        );
+    }
+    let _ = writeln!(
+        out,
+        "    objective {} at the bounds' centre → {} after {} evaluations ({}); {} stages computed, the rest from the cache",
+        units::format_number(r.start_objective),
+        units::format_number(r.best_objective),
+        r.trajectory.len(),
+        if r.converged {
+            "converged"
+        } else {
+            "budget reached before the tolerance"
+        },
+        computed
+    );
+    let mut table = vec![vec![
+        "case".to_string(),
+        "quantity".to_string(),
+        "measured".to_string(),
+        "start".to_string(),
+        "calibrated".to_string(),
+    ]];
+    for c in &r.comparisons {
+        let (scale, unit) = match crate::measure::metric(&c.quantity) {
+            Some(m) => {
+                let (u, f) = m.dim.display_unit();
+                (f, u)
+            }
+            None => (1.0, ""),
+        };
+        let show = |v: f64| format!("{} {unit}", units::format_number(v * scale));
+        table.push(vec![
+            format!("    {}", c.case),
+            c.quantity.clone(),
+            show(c.measured),
+            show(c.start),
+            show(c.best),
+        ]);
+    }
+    out.push_str(&crate::report::render(&table));
+    out
+}
+
+/// Run the study's `calibrate` statements after its cases (a study file
+/// at `file` names its measurement files relative to itself): each fit's
+/// evaluations go to `progress` as lines, its result table, a
+/// `/calibration` message for the run log and
+/// `<stamp>-calibration-<name>.json` beside `run_log`. Returns the
+/// messages, the lines to print and whether every calibration ran.
+pub fn run_study_calibrations(
+    file: &std::path::Path,
+    s: &Study,
+    pipeline: &dyn Pipeline,
+    opts: &RunOptions,
+    run_log: &std::path::Path,
+    progress: &dyn Fn(&str),
+) -> (
+    Vec<(String, serde_json::Value)>,
+    Vec<crate::report::outputs::Line>,
+    bool,
+) {
+    use crate::report::outputs::Line;
+    let (mut messages, mut lines, mut ok) = (Vec::new(), Vec::new(), true);
+    let base = file.parent().unwrap_or(std::path::Path::new("."));
+    for cal in &s.calibrations {
+        if opts.only.is_some() {
+            lines.push(Line::Out(format!(
+                "calibration `{}` skipped: --only runs a subset of the cases",
+                cal.name
+            )));
+            continue;
+        }
+        let data = base.join(&cal.measured);
+        let measured = match super::measured::read_measured(&data) {
+            Ok(m) => m,
+            Err(e) => {
+                lines.push(Line::Warn(format!(
+                    "error: calibration `{}`: {e}",
+                    cal.name
+                )));
+                ok = false;
+                continue;
+            }
+        };
+        let count = std::cell::Cell::new(0usize);
+        let units: Vec<(&str, f64)> = cal.fits.iter().map(|f| f.dim.display_unit()).collect();
+        let show = |x: &[f64]| -> String {
+            cal.fits
+                .iter()
+                .zip(x)
+                .zip(&units)
+                .map(|((f, v), (u, k))| format!("{} = {:.6} {u}", f.target, v * k))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let each = |e: &Evaluation| {
+            count.set(count.get() + 1);
+            progress(&format!(
+                "calibrate {}: evaluation {}: {} -> {} = {:.6e} ({} stages computed)",
+                cal.name,
+                count.get(),
+                show(&e.params),
+                cal.objective.name(),
+                e.objective,
+                e.computed
+            ));
+        };
+        let r: CalibrationResult = match calibrate(s, cal, &measured, pipeline, opts, &each) {
+            Ok(r) => r,
+            Err(e) => {
+                lines.push(Line::Warn(format!("error: {e}")));
+                ok = false;
+                continue;
+            }
+        };
+        lines.push(Line::Out(String::new()));
+        lines.push(Line::Out(
+            calibration_table(&r, &units)
+                .trim_end_matches('\n')
+                .to_string(),
+        ));
+        let json = serde_json::to_value(&r).unwrap_or_default();
+        messages.push(("/calibration".to_string(), json.clone()));
+        let out = std::path::PathBuf::from(format!(
+            "{}-calibration-{}.json",
+            run_log.with_extension("").display(),
+            cal.name
+        ));
+        let text = format!(
+            "{}\n",
+            serde_json::to_string_pretty(&json).unwrap_or_default()
+        );
+        match crate::report::paraview::write_atomic(&out, text.as_bytes()) {
+            Ok(()) => lines.push(Line::Out(format!("calibration: {}", out.display()))),
+            Err(e) => lines.push(Line::Warn(format!(
+                "warning: could not write {}: {e}",
+                out.display()
+            ))),
+        }
+    }
+    (messages, lines, ok)
 }
 
 #[cfg(test)]

@@ -137,6 +137,7 @@ impl KneeDeaForward {
             .ok_or_else(|| DiagnosisError::Input("no knee cases".into()))?;
         let spec = first
             .1
+            .measure
             .sensor
             .clone()
             .unwrap_or_else(|| default_sensor(&first.1.knee));

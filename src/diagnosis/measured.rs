@@ -28,7 +28,7 @@
 //! hint, and all problems of a file are collected before failing.
 
 use crate::language::diagnostic::did_you_mean;
-use crate::measure::sensor::read_iscan;
+use crate::measure::iscan::read_iscan;
 use crate::study::units::{Dimension, to_si, unit_dimension};
 use serde_json::Value;
 use std::collections::BTreeMap;

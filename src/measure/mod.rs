@@ -2,6 +2,8 @@
 //! produces each. Metrics are plain numbers in SI keyed by name, so claims and
 //! reports treat every stage alike.
 
+pub mod contact;
+pub mod iscan;
 pub mod sensor;
 
 use crate::study::units::Dimension as D;
@@ -16,8 +18,11 @@ pub enum Stage {
     Geometry,
     /// Surfaces → hex mesh and its quality.
     Mesh,
-    /// Mesh + materials + load → displacements and contact pressure.
+    /// Mesh + materials + load → displacements and contact pressure (raw
+    /// fields).
     Solve,
+    /// Raw fields → metrics: thresholds, regions, sensor films.
+    Measure,
 }
 
 impl Stage {
@@ -27,6 +32,7 @@ impl Stage {
             Stage::Geometry => "geometry",
             Stage::Mesh => "mesh",
             Stage::Solve => "solve",
+            Stage::Measure => "measure",
         }
     }
 
@@ -185,19 +191,19 @@ pub const METRICS: &[MetricSpec] = &[
     m(
         "peak_pressure",
         D::PRESSURE,
-        Stage::Solve,
+        Stage::Measure,
         "largest contact pressure on the acetabular cartilage",
     ),
     m(
         "mean_pressure",
         D::PRESSURE,
-        Stage::Solve,
+        Stage::Measure,
         "mean contact pressure over elements above the threshold",
     ),
     m(
         "contact_area",
         D::AREA,
-        Stage::Solve,
+        Stage::Measure,
         "area of elements whose pressure exceeds the threshold",
     ),
     m(
@@ -209,7 +215,7 @@ pub const METRICS: &[MetricSpec] = &[
     m(
         "contact_ap",
         D::LENGTH,
-        Stage::Solve,
+        Stage::Measure,
         "anterior (+) / posterior (-) position of the pressure-weighted contact centroid",
     ),
     m(
@@ -251,13 +257,13 @@ pub const METRICS: &[MetricSpec] = &[
     m(
         "contact_area_medial",
         D::AREA,
-        Stage::Solve,
+        Stage::Measure,
         "knee: tibial contact area above the threshold, medial compartment",
     ),
     m(
         "contact_area_lateral",
         D::AREA,
-        Stage::Solve,
+        Stage::Measure,
         "knee: tibial contact area above the threshold, lateral compartment",
     ),
     m(
@@ -275,31 +281,31 @@ pub const METRICS: &[MetricSpec] = &[
     m(
         "sensor_contact_area",
         D::AREA,
-        Stage::Solve,
+        Stage::Measure,
         "knee: simulated pressure-film contact area (active sensels x pitch^2)",
     ),
     m(
         "sensor_contact_area_medial",
         D::AREA,
-        Stage::Solve,
+        Stage::Measure,
         "knee: simulated pressure-film contact area, medial compartment",
     ),
     m(
         "sensor_contact_area_lateral",
         D::AREA,
-        Stage::Solve,
+        Stage::Measure,
         "knee: simulated pressure-film contact area, lateral compartment",
     ),
     m(
         "sensor_peak_pressure",
         D::PRESSURE,
-        Stage::Solve,
+        Stage::Measure,
         "knee: largest simulated sensel reading",
     ),
     m(
         "sensor_mean_pressure",
         D::PRESSURE,
-        Stage::Solve,
+        Stage::Measure,
         "knee: mean simulated sensel reading over active sensels",
     ),
     m(
@@ -323,19 +329,19 @@ pub const METRICS: &[MetricSpec] = &[
     m(
         "sensor_force",
         D::FORCE,
-        Stage::Solve,
+        Stage::Measure,
         "knee: force read by the simulated film (sum of readings x pitch^2)",
     ),
     m(
         "sensor_force_medial",
         D::FORCE,
-        Stage::Solve,
+        Stage::Measure,
         "knee: force read by the simulated film, medial compartment",
     ),
     m(
         "sensor_force_lateral",
         D::FORCE,
-        Stage::Solve,
+        Stage::Measure,
         "knee: force read by the simulated film, lateral compartment",
     ),
 ];

@@ -58,7 +58,10 @@ pub fn knee_cases(report: &RunReport) -> Vec<KneeCase> {
             continue;
         }
         let rec = c.stages.iter().find(|s| s.stage == Stage::Solve);
-        let payload = rec
+        let payload = c
+            .stages
+            .iter()
+            .find(|s| s.stage == Stage::Measure)
             .filter(|r| r.status.ok())
             .and_then(|r| r.key)
             .and_then(|key| KneePayload::decode(report.product(&key)?).ok());

@@ -6,6 +6,7 @@
 pub mod figures;
 pub mod hip;
 pub mod knee;
+pub mod outputs;
 pub mod paraview;
 
 use crate::claims::{ClaimOutcome, Verdict};
@@ -186,78 +187,6 @@ pub fn claims_table(claims: &[ClaimOutcome]) -> String {
         count(Verdict::NotReproduced),
         count(Verdict::NotComputable)
     );
-    out
-}
-
-/// A calibration's result: the fitted values with their standard errors,
-/// the objective before and after, and measured against modelled per
-/// case. `units` gives each parameter's display unit and SI factor.
-pub fn calibration_table(
-    r: &crate::diagnosis::calibrate::CalibrationResult,
-    units: &[(&str, f64)],
-) -> String {
-    let mut out = String::new();
-    let computed: usize = r.trajectory.iter().map(|e| e.computed).sum();
-    let _ = writeln!(
-        out,
-        "calibration `{}` (objective {}, {} case{}: {})",
-        r.name,
-        r.objective,
-        r.cases.len(),
-        if r.cases.len() == 1 { "" } else { "s" },
-        r.cases.join(", ")
-    );
-    for (k, p) in r.parameters.iter().enumerate() {
-        let (u, f) = units.get(k).copied().unwrap_or(("", 1.0));
-        let se = r.standard_error.as_ref().map_or(String::new(), |s| {
-            format!(" ± {}", units::format_number(s[k] * f))
-        });
-        let _ = writeln!(
-            out,
-            "    {p} = {}{se} {u}   (bounds {} – {} {u})",
-            units::format_number(r.best[k] * f),
-            units::format_number(r.bounds[k][0] * f),
-            units::format_number(r.bounds[k][1] * f),
-        );
-    }
-    let _ = writeln!(
-        out,
-        "    objective {} at the bounds' centre → {} after {} evaluations ({}); {} stages computed, the rest from the cache",
-        units::format_number(r.start_objective),
-        units::format_number(r.best_objective),
-        r.trajectory.len(),
-        if r.converged {
-            "converged"
-        } else {
-            "budget reached before the tolerance"
-        },
-        computed
-    );
-    let mut table = vec![vec![
-        "case".to_string(),
-        "quantity".to_string(),
-        "measured".to_string(),
-        "start".to_string(),
-        "calibrated".to_string(),
-    ]];
-    for c in &r.comparisons {
-        let (scale, unit) = match crate::measure::metric(&c.quantity) {
-            Some(m) => {
-                let (u, f) = m.dim.display_unit();
-                (f, u)
-            }
-            None => (1.0, ""),
-        };
-        let show = |v: f64| format!("{} {unit}", units::format_number(v * scale));
-        table.push(vec![
-            format!("    {}", c.case),
-            c.quantity.clone(),
-            show(c.measured),
-            show(c.start),
-            show(c.best),
-        ]);
-    }
-    out.push_str(&render(&table));
     out
 }
 

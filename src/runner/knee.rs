@@ -3,17 +3,17 @@
 
 pub use crate::specimen::knee::*;
 
-/// The solve payload (film, pressure field) of a knee case, FE or DEA,
-/// from the run's `products`; `None` when the case has no solved knee
+/// The measure payload (film, pressure field) of a knee case, FE or DEA,
+/// from the run's `products`; `None` when the case has no measured knee
 /// result.
 pub fn knee_payload(c: &super::CaseResult, products: &super::Products) -> Option<KneePayload> {
     use crate::measure::Stage;
+    if c.case.inputs.specimen.kind() != "synthetic_knee" {
+        return None;
+    }
     let st = c
         .stages
         .iter()
-        .find(|s| s.stage == Stage::Solve && s.status.ok())?;
-    if st.params.get("knee").is_none() && st.params.get("knee_dea").is_none() {
-        return None;
-    }
+        .find(|s| s.stage == Stage::Measure && s.status.ok())?;
     KneePayload::decode(products.get(st.key.as_ref()?)?).ok()
 }

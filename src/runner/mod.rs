@@ -458,7 +458,7 @@ pub fn run(
         })?;
 
     let mut done: BTreeMap<Key, Done> = BTreeMap::new();
-    let levels = [Stage::Geometry, Stage::Mesh, Stage::Solve];
+    let levels = [Stage::Geometry, Stage::Mesh, Stage::Solve, Stage::Measure];
     for level in levels {
         let todo: Vec<(&Key, &Node)> = nodes
             .iter()

@@ -79,6 +79,7 @@ impl super::Specimen for LayeredBlockSpecimen {
                     .map_err(|e| fail(Stage::Solve, format!("mesh payload: {e}")))?;
                 compute_block_solve(&hex, &from_params(stage, params)?, progress)
             }
+            Stage::Measure => Err(fail(stage, "the block's solve measures it")),
         }
     }
 

@@ -5,12 +5,12 @@
 
 use super::{HipMeshPayload, hip_of, load_force, rebuild_geometry};
 use crate::geometry::hip;
+use crate::measure::contact::ContactFace;
 use crate::measure::{Metrics, Stage};
 use crate::specimen::fail;
 use crate::stage::{Product, StageError};
 use crate::study::Case;
 use crate::study::typed::MaterialLaw;
-use crate::study::units::solver::{area_si, length_si, pressure_si};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::collections::BTreeMap;
@@ -18,7 +18,7 @@ use std::collections::BTreeMap;
 /// Everything the hip DEA solve needs besides the mesh and geometry (mm, N, MPa).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HipSolveRecipe {
-    /// DEA settings: the constrained modulus and the pressure threshold.
+    /// DEA settings: the constrained modulus and the force tolerance.
     pub dea: DeaSettings,
     /// Joint force applied to the femur (N), pushing the head into the acetabulum.
     pub force: [f64; 3],
@@ -29,8 +29,6 @@ pub struct HipSolveRecipe {
 pub struct DeaSettings {
     /// Constrained modulus M = K + 4G/3 of the cartilage (MPa).
     pub modulus: f64,
-    /// Contact threshold for area and mean pressure (MPa).
-    pub threshold: f64,
     /// Force-balance tolerance, relative to the load.
     pub tolerance: f64,
 }
@@ -48,7 +46,6 @@ pub fn hip_solve_recipe(case: &Case) -> Result<HipSolveRecipe, String> {
     Ok(HipSolveRecipe {
         dea: DeaSettings {
             modulus,
-            threshold: case.inputs.solver.pressure_threshold,
             tolerance: case.inputs.solver.tolerance.max(1e-12),
         },
         force: load_force(case)?,
@@ -213,30 +210,21 @@ pub fn compute_hip_dea(up: &HipMeshPayload, r: &HipSolveRecipe) -> Result<Produc
     let (seated, seat, overlap) = seat_femoral_head(head, &facets, &g);
     let sol = crate::dea::solve(&facets, &seated, r.force, r.dea.tolerance)
         .map_err(|e| fail(Stage::Solve, e))?;
-    let t = r.dea.threshold;
-    let (mut area, mut load, mut peak, mut ap, mut w) = (0.0, 0.0, 0.0f64, 0.0, 0.0);
-    for (f, p) in facets.iter().zip(&sol.pressure) {
-        peak = peak.max(*p);
-        if *p > t {
-            area += f.area;
-            load += p * f.area;
-            ap += p * f.area * f.centre[1];
-            w += p * f.area;
-        }
-    }
-    let mean = if area > 0.0 { load / area } else { 0.0 };
+    // the raw contact field the measure stage reads, per facet
+    let contact_faces: Vec<ContactFace> = facets
+        .iter()
+        .zip(&sol.pressure)
+        .map(|(f, &pressure)| ContactFace {
+            pressure,
+            area: f.area,
+            y: f.centre[1],
+        })
+        .collect();
     let force = sol.contact_force;
     let mut m = Metrics::new();
-    m.insert("peak_pressure".into(), pressure_si(peak));
-    m.insert("mean_pressure".into(), pressure_si(mean));
-    m.insert("contact_area".into(), area_si(area));
     m.insert(
         "contact_force".into(),
         (force[0] * force[0] + force[1] * force[1] + force[2] * force[2]).sqrt(),
-    );
-    m.insert(
-        "contact_ap".into(),
-        if w > 0.0 { length_si(ap / w) } else { 0.0 },
     );
     let f = r.force;
     m.insert(
@@ -255,6 +243,12 @@ pub fn compute_hip_dea(up: &HipMeshPayload, r: &HipSolveRecipe) -> Result<Produc
             "force_residual_n": sol.residual,
         }),
         metrics: m,
-        payload: serde_json::to_vec(&sol).map_err(|e| fail(Stage::Solve, e))?,
+        payload: {
+            let mut v = serde_json::to_value(&sol).map_err(|e| fail(Stage::Solve, e))?;
+            if let Some(o) = v.as_object_mut() {
+                o.insert("contact_faces".into(), json!(contact_faces));
+            }
+            serde_json::to_vec(&v).map_err(|e| fail(Stage::Solve, e))?
+        },
     })
 }

@@ -1,17 +1,19 @@
 //! The synthetic hip's FE solve: four deformable (or rigid-bone) parts,
 //! the femur driven through a rigid coupling at the joint centre, and
 //! frictionless node-to-segment contact of the acetabular on the femoral
-//! articular faces; the acetabular measures. mm, N, MPa.
+//! articular faces. The solve stores its raw contact field (per face and
+//! slave node); the measure stage ([`super::measure`]) thresholds it.
+//! mm, N, MPa.
 
 use super::HipMeshPayload;
 use crate::geometry::variant::Variant;
+use crate::measure::contact::ContactFace;
 use crate::measure::{Metrics, Stage};
 use crate::mesh::HexMesh;
 use crate::specimen::{check_force_balance, fail, fe_block, newton_settings};
 use crate::stage::{Product, Progress, StageError};
 use crate::study::Case;
 use crate::study::typed::{self, BoneSupport, MaterialLaw};
-use crate::study::units::solver::{area_si, length_si, pressure_si};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
@@ -32,13 +34,23 @@ pub struct HipFeRecipe {
     pub settings: crate::fe::SolverSettings,
 }
 
-/// Contact and measurement settings of the hip FE solve.
+/// Contact settings of the hip FE solve.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HipFeSettings {
     /// Augmented-Lagrangian gap tolerance (mm).
     pub gap_tolerance: f64,
-    /// Contact threshold for area and mean pressure (MPa).
-    pub threshold: f64,
+}
+
+/// One acetabular (slave) contact node of a solved hip: its contact
+/// pressure (MPa, true) and gap (mm; `None` when it has no master face).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SlaveNode {
+    /// Global node index.
+    pub node: usize,
+    /// Contact pressure, MPa.
+    pub pressure: f64,
+    /// Signed gap, mm (negative: penetration).
+    pub gap: Option<f64>,
 }
 
 /// Newton iterations a factorised tangent serves the hip solve as GMRES
@@ -81,7 +93,6 @@ pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
     Ok(HipFeRecipe {
         hip_fe: HipFeSettings {
             gap_tolerance: case.inputs.solver.gap_tolerance,
-            threshold: case.inputs.solver.pressure_threshold,
         },
         cartilage: h.cartilage.clone(),
         bone,
@@ -323,49 +334,32 @@ pub fn solve_hip_fe(
         .first()
         .ok_or_else(|| fail(Stage::Solve, "no contact result"))?;
     let faces = &hex.face_sets["acetabular_articular"];
-    let t = r.hip_fe.threshold;
     let mut nodal = vec![0.0; hex.nodes.len()];
     for n in &first.slave {
         nodal[n.node] = n.pressure;
     }
     let x = crate::contact::current_positions(&hex.nodes, &sol.displacements);
     let face_pressures = face_mean_pressures(hex, faces, &nodal, &x);
-    let (mut area, mut load, mut peak, mut ap, mut w) = (0.0, 0.0, 0.0f64, 0.0, 0.0);
-    for &(face, pressure, face_area) in &face_pressures {
-        peak = peak.max(pressure);
-        if pressure > t {
+    // the raw contact field the measure stage reads: every acetabular
+    // articular face's mean pressure, current area and reference centre y
+    let contact_faces: Vec<ContactFace> = face_pressures
+        .iter()
+        .map(|&(face, pressure, area)| {
             let (e, f) = faces[face];
             let conn = hex.elements[e];
-            let yc: f64 = crate::fe::element::HEX8_FACES[f as usize]
+            let y: f64 = crate::fe::element::HEX8_FACES[f as usize]
                 .iter()
                 .map(|&i| hex.nodes[conn[i]][1])
                 .sum::<f64>()
                 / 4.0;
-            area += face_area;
-            load += pressure * face_area;
-            ap += pressure * face_area * yc;
-            w += pressure * face_area;
-        }
-    }
+            ContactFace { pressure, area, y }
+        })
+        .collect();
     let fc = first.total_force;
     let mut m = Metrics::new();
-    m.insert("peak_pressure".into(), pressure_si(peak));
-    m.insert(
-        "mean_pressure".into(),
-        if area > 0.0 {
-            pressure_si(load / area)
-        } else {
-            0.0
-        },
-    );
-    m.insert("contact_area".into(), area_si(area));
     m.insert(
         "contact_force".into(),
         (fc[0] * fc[0] + fc[1] * fc[1] + fc[2] * fc[2]).sqrt(),
-    );
-    m.insert(
-        "contact_ap".into(),
-        if w > 0.0 { length_si(ap / w) } else { 0.0 },
     );
     let f = r.force;
     m.insert(
@@ -397,7 +391,16 @@ pub fn solve_hip_fe(
             "max_volume_error": sol.max_volume_error,
         }),
         metrics: m,
-        payload: serde_json::to_vec(&json!({"acetabular_face_pressure_mpa": faces_p, "displacements_mm": sol.displacements}))
-            .map_err(|e| fail(Stage::Solve, e))?,
+        payload: serde_json::to_vec(&json!({
+            "acetabular_face_pressure_mpa": faces_p,
+            "displacements_mm": sol.displacements,
+            "contact_faces": contact_faces,
+            "slave_nodes": first.slave.iter().map(|n| SlaveNode {
+                node: n.node,
+                pressure: n.pressure,
+                gap: n.gap.is_finite().then_some(n.gap),
+            }).collect::<Vec<_>>(),
+        }))
+        .map_err(|e| fail(Stage::Solve, e))?,
     })
 }

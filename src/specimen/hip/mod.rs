@@ -21,6 +21,7 @@ pub use fe::*;
 use super::{MeshRecipe, Recipe, Step, fail, from_params, mesh_quality_metrics};
 use crate::geometry::hip::{self, HipParams};
 use crate::geometry::variant::{self, Variant};
+use crate::measure::contact::{ContactFace, surface_metrics};
 use crate::measure::{Metrics, Stage};
 use crate::mesh::{self, HexMesh, MeshParams};
 use crate::stage::{Product, Progress, StageError};
@@ -51,6 +52,12 @@ const HIP_FE_CODE: &[&str] = &[
     "src/contact",
     "src/specimen/hip/mod",
     "src/specimen/hip/fe",
+    "src/specimen/mod",
+    "Cargo.lock",
+];
+const MEASURE_CODE: &[&str] = &[
+    "src/measure/contact",
+    "src/specimen/hip/mod",
     "src/specimen/mod",
     "Cargo.lock",
 ];
@@ -87,7 +94,14 @@ impl super::Specimen for SyntheticHipSpecimen {
                 .map_err(|e| (Stage::Solve, e))
                 .and_then(|r| Recipe::new(Stage::Solve, &r, HIP_FE_CODE)),
         };
-        vec![geometry, mesh, solve]
+        let measure = Recipe::new(
+            Stage::Measure,
+            &MeasureRecipe {
+                threshold: case.inputs.solver.pressure_threshold,
+            },
+            MEASURE_CODE,
+        );
+        vec![geometry, mesh, solve, measure]
     }
 
     fn compute(
@@ -114,6 +128,7 @@ impl super::Specimen for SyntheticHipSpecimen {
                     compute_hip_fe(&mesh, &from_params(stage, params)?, progress)
                 }
             }
+            Stage::Measure => measure_hip(up, &from_params(stage, params)?),
         }
     }
 
@@ -125,6 +140,45 @@ impl super::Specimen for SyntheticHipSpecimen {
             (Stage::Solve, DEA_CODE),
         ]
     }
+}
+
+/// What the hip's measure stage takes besides the solve's raw field.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MeasureRecipe {
+    /// Contact threshold for area, mean pressure and centre (MPa): faces
+    /// above it count as in contact.
+    pub threshold: f64,
+}
+
+/// The measure stage of a hip: the contact metrics of the solve's
+/// acetabular faces (FE) or facets (DEA) above the threshold.
+pub fn measure_hip(solve: &[u8], r: &MeasureRecipe) -> Result<Product, StageError> {
+    #[derive(Deserialize)]
+    struct Raw {
+        contact_faces: Vec<ContactFace>,
+    }
+    let raw: Raw = serde_json::from_slice(solve)
+        .map_err(|e| fail(Stage::Measure, format!("solve payload: {e}")))?;
+    let metrics = surface_metrics(&raw.contact_faces, r.threshold);
+    let in_contact = raw
+        .contact_faces
+        .iter()
+        .filter(|f| f.pressure > r.threshold)
+        .count();
+    Ok(Product {
+        summary: json!({"threshold_mpa": r.threshold, "faces_in_contact": in_contact}),
+        payload: serde_json::to_vec(&metrics).map_err(|e| fail(Stage::Measure, e))?,
+        metrics,
+    })
+}
+
+/// A hip solve's product with its measure stage's metrics added
+/// (threshold in MPa), without the cache: for harnesses that call a solve
+/// directly.
+pub fn with_measures(mut solved: Product, threshold: f64) -> Result<Product, StageError> {
+    let m = measure_hip(&solved.payload, &MeasureRecipe { threshold })?;
+    solved.metrics.extend(m.metrics);
+    Ok(solved)
 }
 
 /// The joint force of a hip load case in N.

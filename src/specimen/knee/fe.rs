@@ -63,7 +63,7 @@
 //!   saturation. Medial = sensels whose centre has `x` below the midline
 //!   between the compartments.
 
-use super::recipe::{KneeBone, KneeRecipe, check, default_sensor, err, midline};
+use super::recipe::{KneeBone, KneeMeasureRecipe, KneePayload, KneeRecipe, check, err};
 use crate::contact::{
     Augmentation, ContactParameters, GroundingSpring, NodeToSegment, Passes, Side,
 };
@@ -77,6 +77,7 @@ use crate::measure::sensor::{self, Mask, PressureField};
 use crate::mesh::knee::{KneeMesh, mesh_knee};
 use crate::stage::{Product, Progress, StageError};
 use crate::study::units::solver::{area_si, position_si, pressure_si};
+use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::collections::BTreeMap;
 
@@ -199,8 +200,10 @@ pub fn knee_model(
     Ok((model, slave, master))
 }
 
-/// Geometry, mesh, FE solve and sensor view of one knee case (module docs).
-pub fn compute_knee(recipe: &KneeRecipe, progress: &Progress<'_>) -> Result<Product, StageError> {
+/// Geometry, mesh and FE solve of one knee case (module docs): the solve
+/// stage. Its payload is the raw field ([`KneeSolveFields`]); the measure
+/// stage ([`measure_knee`]) thresholds it and reads the film.
+pub fn solve_knee(recipe: &KneeRecipe, progress: &Progress<'_>) -> Result<Product, StageError> {
     check(recipe)?;
     let g = synthesize_knee(&recipe.knee).map_err(err)?;
     let km = mesh_knee(&g, &recipe.holes, recipe.flexion_deg, &recipe.mesh).map_err(err)?;
@@ -311,33 +314,28 @@ pub fn compute_knee(recipe: &KneeRecipe, progress: &Progress<'_>) -> Result<Prod
         }
     }
 
-    // FE measures on the tibial faces
-    let t = recipe.contact.threshold;
-    let (mut area, mut load, mut peak) = ([0.0f64; 2], [0.0f64; 2], 0.0f64);
+    // the femur's force on each tibial face (and, summed per compartment,
+    // the axial forces); the face pressures are the measure stage's
     let mut fz = [0.0f64; 2];
     let mut face_force = vec![0.0f64; tib.len()];
+    let mut tibial_faces = Vec::with_capacity(tib.len());
     for (fi, &(e, _)) in tib.iter().enumerate() {
         let v = face_vec[fi];
-        if v == [0.0; 3] {
-            continue;
-        }
         let k = match km.element_condyle[e] {
             Condyle::Medial => 0,
             Condyle::Lateral => 1,
         };
+        tibial_faces.push(TibialFace {
+            force: v,
+            area: areas[fi],
+            compartment: k as u8,
+        });
+        if v == [0.0; 3] {
+            continue;
+        }
         // the face force is what the femur exerts on the tibia (downwards)
         fz[k] -= v[2];
         face_force[fi] = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        let pressure = if areas[fi] > 0.0 {
-            face_force[fi] / areas[fi]
-        } else {
-            0.0
-        };
-        peak = peak.max(pressure);
-        if pressure > t {
-            area[k] += areas[fi];
-            load[k] += face_force[fi];
-        }
     }
     // total contact force on the femur (pass 1 acts on femoral nodes,
     // pass 2 on tibial nodes: the femur feels its reaction)
@@ -351,24 +349,11 @@ pub fn compute_knee(recipe: &KneeRecipe, progress: &Progress<'_>) -> Result<Prod
     let max_nodal_pressure = res.iter().map(|r| r.max_pressure).fold(0.0, f64::max);
     let contact_force = total[2];
     crate::specimen::check_force_balance(contact_force, recipe.force)?;
-    let a = area[0] + area[1];
     let mut m = Metrics::new();
-    m.insert("contact_area".into(), area_si(a));
-    m.insert("contact_area_medial".into(), area_si(area[0]));
-    m.insert("contact_area_lateral".into(), area_si(area[1]));
     m.insert("contact_force".into(), contact_force);
     m.insert("contact_force_medial".into(), fz[0]);
     m.insert("contact_force_lateral".into(), fz[1]);
     m.insert("applied_force".into(), recipe.force);
-    m.insert("peak_pressure".into(), pressure_si(peak));
-    m.insert(
-        "mean_pressure".into(),
-        if a > 0.0 {
-            pressure_si((load[0] + load[1]) / a)
-        } else {
-            0.0
-        },
-    );
     m.insert(
         "newton_iterations".into(),
         sol.history.iterations.len() as f64,
@@ -405,32 +390,6 @@ pub fn compute_knee(recipe: &KneeRecipe, progress: &Progress<'_>) -> Result<Prod
         .collect();
     let field = PressureField::from_quads(vertices, values, &quads).map_err(err)?;
 
-    // sensor view
-    let spec = recipe
-        .sensor
-        .clone()
-        .unwrap_or_else(|| default_sensor(&recipe.knee));
-    let map = sensor::sense(&spec, &field).map_err(err)?;
-    let xm = midline(&recipe.knee);
-    let medial = Mask::HalfPlane {
-        point: [xm, 0.0],
-        normal: [-1.0, 0.0],
-    };
-    let lateral = Mask::HalfPlane {
-        point: [xm, 0.0],
-        normal: [1.0, 0.0],
-    };
-    let all = map.measures();
-    let (mm, ml) = (map.measures_in(&medial), map.measures_in(&lateral));
-    m.insert("sensor_contact_area".into(), all.contact_area);
-    m.insert("sensor_contact_area_medial".into(), mm.contact_area);
-    m.insert("sensor_contact_area_lateral".into(), ml.contact_area);
-    m.insert("sensor_force".into(), all.force);
-    m.insert("sensor_force_medial".into(), mm.force);
-    m.insert("sensor_force_lateral".into(), ml.force);
-    m.insert("sensor_peak_pressure".into(), all.peak);
-    m.insert("sensor_mean_pressure".into(), all.mean_pressure);
-
     let summary = json!({
         "method": "fe",
         "model": "knee",
@@ -450,27 +409,161 @@ pub fn compute_knee(recipe: &KneeRecipe, progress: &Progress<'_>) -> Result<Prod
         "grounding_spring_residual_n": spring.residual_force(),
         "fixture_reaction_n": [-total[0], -total[1]],
         "femur_translation_mm": sol.rigid_bodies.first().map(|b| b.translation),
-        "sensor_active_sensels": all.active,
-        "sensor_partial_sensels": all.partial,
-        "sensor_rows": map.rows,
-        "sensor_cols": map.cols,
     });
     let hole_centres: Vec<[f64; 2]> = km
         .holes
         .iter()
         .map(|h| [position_si(h.centre[0]), position_si(h.centre[1])])
         .collect();
-    let payload = serde_json::to_vec(&json!({
-        "tibial_pressure_field": field,
-        "sensor_spec": spec,
-        "sensor_map": map,
-        "hole_centres": hole_centres,
-    }))
+    let payload = serde_json::to_vec(&KneeSolveFields {
+        tibial_faces,
+        tibial_pressure_field: field,
+        hole_centres,
+    })
     .map_err(err)?;
     Ok(Product {
         summary,
         metrics: m,
         payload,
+    })
+}
+
+/// One tibial contact face of a solved knee.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TibialFace {
+    /// The femur's force on it, N.
+    pub force: [f64; 3],
+    /// Its current area, mm².
+    pub area: f64,
+    /// 0 medial, 1 lateral.
+    pub compartment: u8,
+}
+
+/// What the knee FE solve stores (its payload): the raw contact field.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KneeSolveFields {
+    /// Every tibial contact face.
+    pub tibial_faces: Vec<TibialFace>,
+    /// Nodal tibial contact pressure (Pa) on the reference tibial contact
+    /// surface projected onto the plateau plane (m).
+    pub tibial_pressure_field: PressureField,
+    /// Plateau-plane position (m) of each hole's drilling point.
+    pub hole_centres: Vec<[f64; 2]>,
+}
+
+/// The measure stage of an FE knee: the tibial faces whose pressure
+/// |F_face| / a_face exceeds the threshold give `contact_area` (whole and
+/// per compartment) and `mean_pressure` (force over area); the largest face
+/// pressure is `peak_pressure`; the film reads the nodal field. Payload: a
+/// [`KneePayload`].
+pub fn measure_knee(raw: &KneeSolveFields, r: &KneeMeasureRecipe) -> Result<Product, StageError> {
+    let t = r.threshold;
+    let (mut area, mut load, mut peak) = ([0.0f64; 2], [0.0f64; 2], 0.0f64);
+    for f in &raw.tibial_faces {
+        let v = f.force;
+        if v == [0.0; 3] {
+            continue;
+        }
+        let k = usize::from(f.compartment.min(1));
+        let face_force = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        let pressure = if f.area > 0.0 {
+            face_force / f.area
+        } else {
+            0.0
+        };
+        peak = peak.max(pressure);
+        if pressure > t {
+            area[k] += f.area;
+            load[k] += face_force;
+        }
+    }
+    let a = area[0] + area[1];
+    let mut m = Metrics::new();
+    m.insert("contact_area".into(), area_si(a));
+    m.insert("contact_area_medial".into(), area_si(area[0]));
+    m.insert("contact_area_lateral".into(), area_si(area[1]));
+    m.insert("peak_pressure".into(), pressure_si(peak));
+    m.insert(
+        "mean_pressure".into(),
+        if a > 0.0 {
+            pressure_si((load[0] + load[1]) / a)
+        } else {
+            0.0
+        },
+    );
+    let (film, summary, payload) = read_film(&raw.tibial_pressure_field, &raw.hole_centres, r)?;
+    m.extend(film);
+    Ok(Product {
+        summary,
+        metrics: m,
+        payload,
+    })
+}
+
+/// The film's reading of a tibial pressure field: its metrics (whole and
+/// per compartment), summary, and the [`KneePayload`] bytes.
+pub fn read_film(
+    field: &PressureField,
+    hole_centres: &[[f64; 2]],
+    r: &KneeMeasureRecipe,
+) -> Result<(Metrics, serde_json::Value, Vec<u8>), StageError> {
+    let spec = r.sensor.clone();
+    let map = sensor::sense(&spec, field).map_err(err)?;
+    let xm = r.midline;
+    let medial = Mask::HalfPlane {
+        point: [xm, 0.0],
+        normal: [-1.0, 0.0],
+    };
+    let lateral = Mask::HalfPlane {
+        point: [xm, 0.0],
+        normal: [1.0, 0.0],
+    };
+    let all = map.measures();
+    let (mm, ml) = (map.measures_in(&medial), map.measures_in(&lateral));
+    let mut m = Metrics::new();
+    m.insert("sensor_contact_area".into(), all.contact_area);
+    m.insert("sensor_contact_area_medial".into(), mm.contact_area);
+    m.insert("sensor_contact_area_lateral".into(), ml.contact_area);
+    m.insert("sensor_force".into(), all.force);
+    m.insert("sensor_force_medial".into(), mm.force);
+    m.insert("sensor_force_lateral".into(), ml.force);
+    m.insert("sensor_peak_pressure".into(), all.peak);
+    m.insert("sensor_mean_pressure".into(), all.mean_pressure);
+    let summary = json!({
+        "threshold_mpa": r.threshold,
+        "sensor_active_sensels": all.active,
+        "sensor_partial_sensels": all.partial,
+        "sensor_rows": map.rows,
+        "sensor_cols": map.cols,
+    });
+    let payload = serde_json::to_vec(&KneePayload {
+        tibial_pressure_field: field.clone(),
+        sensor_spec: spec,
+        sensor_map: map,
+        hole_centres: hole_centres.to_vec(),
+    })
+    .map_err(err)?;
+    Ok((m, summary, payload))
+}
+
+/// Solve and measure one knee case in one go, without the cache (for
+/// harnesses and tests): the solve's and the measure's metrics together,
+/// the solve's summary with the measure's under `measure`, and the
+/// measure's payload (a [`KneePayload`]).
+pub fn compute_knee(recipe: &KneeRecipe, progress: &Progress<'_>) -> Result<Product, StageError> {
+    let solved = solve_knee(recipe, progress)?;
+    let raw: KneeSolveFields = serde_json::from_slice(&solved.payload).map_err(err)?;
+    let measured = measure_knee(&raw, &KneeMeasureRecipe::of(recipe))?;
+    let mut metrics = solved.metrics;
+    metrics.extend(measured.metrics);
+    let mut summary = solved.summary;
+    if let Some(o) = summary.as_object_mut() {
+        o.insert("measure".into(), measured.summary);
+    }
+    Ok(Product {
+        summary,
+        metrics,
+        payload: measured.payload,
     })
 }
 

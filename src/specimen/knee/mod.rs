@@ -8,10 +8,12 @@
 pub mod fe;
 pub mod recipe;
 
-pub use fe::{compute_knee, knee_model};
+pub use fe::{
+    KneeSolveFields, TibialFace, compute_knee, knee_model, measure_knee, read_film, solve_knee,
+};
 pub use recipe::{
-    DEFAULT_SENSOR_THRESHOLD, KneeBone, KneeCartilage, KneeContact, KneePayload, KneeRecipe,
-    default_sensor, knee_solver_settings,
+    DEFAULT_SENSOR_THRESHOLD, KneeBone, KneeCartilage, KneeContact, KneeMeasure, KneeMeasureRecipe,
+    KneePayload, KneeRecipe, default_sensor, knee_solver_settings,
 };
 
 use super::{Recipe, Step, from_params, newton_settings};
@@ -39,6 +41,13 @@ const KNEE_CODE: &[&str] = &[
     "src/specimen/mod",
     "Cargo.lock",
 ];
+const KNEE_MEASURE_CODE: &[&str] = &[
+    "src/measure",
+    "src/dea",
+    "src/specimen/knee",
+    "src/specimen/mod",
+    "Cargo.lock",
+];
 const KNEE_DEA_CODE: &[&str] = &[
     "src/dea",
     "src/geometry",
@@ -59,33 +68,59 @@ impl super::Specimen for SyntheticKneeSpecimen {
     }
 
     fn plan(&self, case: &Case) -> Vec<Step> {
-        vec![
-            knee_recipe(case)
-                .map_err(|e| (Stage::Solve, e))
-                .and_then(|r| match case.inputs.solver.method {
-                    crate::study::typed::Method::Dea => {
-                        Recipe::new(Stage::Solve, &json!({ "knee_dea": r }), KNEE_DEA_CODE)
-                    }
-                    crate::study::typed::Method::Fe => Recipe::new(Stage::Solve, &r, KNEE_CODE),
-                }),
-        ]
+        let recipe = match knee_recipe(case) {
+            Ok(r) => r,
+            Err(e) => return vec![Err((Stage::Solve, e.clone())), Err((Stage::Measure, e))],
+        };
+        let solve = match case.inputs.solver.method {
+            crate::study::typed::Method::Dea => {
+                Recipe::new(Stage::Solve, &json!({ "knee_dea": recipe }), KNEE_DEA_CODE)
+            }
+            crate::study::typed::Method::Fe => Recipe::new(Stage::Solve, &recipe, KNEE_CODE),
+        };
+        let measure = Recipe::new(
+            Stage::Measure,
+            &KneeMeasureRecipe::of(&recipe),
+            KNEE_MEASURE_CODE,
+        );
+        vec![solve, measure]
     }
 
     fn compute(
         &self,
         stage: Stage,
         params: &serde_json::Value,
-        _upstream: Option<&[u8]>,
+        upstream: Option<&[u8]>,
         progress: &Progress<'_>,
     ) -> Result<Product, StageError> {
-        match params.get("knee_dea") {
-            Some(r) => compute_knee_dea_stage(&from_params(stage, r)?),
-            None => compute_knee(&from_params(stage, params)?, progress),
+        match stage {
+            Stage::Solve => match params.get("knee_dea") {
+                Some(r) => solve_knee_dea_stage(&from_params(stage, r)?),
+                None => solve_knee(&from_params(stage, params)?, progress),
+            },
+            Stage::Measure => {
+                let r: KneeMeasureRecipe = from_params(stage, params)?;
+                let up = upstream.unwrap_or_default();
+                if let Ok(fe) = serde_json::from_slice::<KneeSolveFields>(up) {
+                    return measure_knee(&fe, &r);
+                }
+                let dea: KneeDeaFields = serde_json::from_slice(up)
+                    .map_err(|e| StageError::new(Stage::Measure, format!("solve payload: {e}")))?;
+                measure_knee_dea(&dea, &r)
+            }
+            other => Err(StageError::new(
+                other,
+                "the knee builds its geometry and mesh in its solve stage",
+            )),
         }
     }
 
     fn code(&self) -> &'static [(Stage, &'static [&'static str])] {
-        &[(Stage::Solve, KNEE_CODE), (Stage::Solve, KNEE_DEA_CODE)]
+        &[
+            (Stage::Solve, KNEE_CODE),
+            (Stage::Solve, KNEE_DEA_CODE),
+            (Stage::Measure, KNEE_MEASURE_CODE),
+        ]
     }
 
     fn compare(&self, cases: &[(&Case, Option<&[u8]>)]) -> Vec<Metrics> {
@@ -203,26 +238,26 @@ pub fn knee_recipe(case: &Case) -> Result<KneeRecipe, String> {
         mesh,
         contact: KneeContact {
             gap_tolerance: case.inputs.solver.gap_tolerance,
-            threshold: case.inputs.solver.pressure_threshold,
         },
         settings,
-        sensor: None,
+        measure: KneeMeasure {
+            threshold: case.inputs.solver.pressure_threshold,
+            sensor: None,
+        },
     };
     check(&recipe).map_err(|e| e.message)?;
     Ok(recipe)
 }
 
 /// The solve stage of a `synthetic_knee` case with `solver { method = dea }`:
-/// the knee DEA of the case's recipe with default options; metrics as the
-/// FE knee stage (no `newton_iterations`), payload a [`KneePayload`].
-pub fn compute_knee_dea_stage(recipe: &KneeRecipe) -> Result<Product, StageError> {
-    use crate::dea::knee::{KneeDeaOptions, compute_knee_dea, sample_geometry};
+/// the knee DEA of the case's recipe with default options. Metrics: the
+/// forces and the peak; the threshold measures and the film are the
+/// measure stage's ([`measure_knee_dea`]). Payload: [`KneeDeaFields`].
+pub fn solve_knee_dea_stage(recipe: &KneeRecipe) -> Result<Product, StageError> {
+    use crate::dea::knee::{KneeDeaAdjust, KneeDeaOptions, sample_geometry, solve_knee_dea};
     let opts = KneeDeaOptions::default();
-    let (sol, map) = compute_knee_dea(recipe, &opts).map_err(err)?;
-    let spec = recipe
-        .sensor
-        .clone()
-        .unwrap_or_else(|| default_sensor(&recipe.knee));
+    let geo = sample_geometry(recipe, recipe.flexion_deg, &opts).map_err(err)?;
+    let sol = solve_knee_dea(&geo, recipe, &KneeDeaAdjust::default(), &opts).map_err(err)?;
     let summary = json!({
         "method": "dea",
         "model": "knee",
@@ -231,25 +266,60 @@ pub fn compute_knee_dea_stage(recipe: &KneeRecipe) -> Result<Product, StageError
         "grid_spacing_mm": opts.spacing,
         "bone_layer_mm": opts.bone_layer,
         "approach_mm": sol.approach,
-        "sensor_rows": map.rows,
-        "sensor_cols": map.cols,
     });
-    let hole_centres = sample_geometry(recipe, recipe.flexion_deg, &opts)
-        .map_err(err)?
+    let hole_centres = geo
         .holes
         .iter()
         .map(|(c, _)| [position_si(c[0]), position_si(c[1])])
         .collect();
-    let payload = serde_json::to_vec(&KneePayload {
-        tibial_pressure_field: sol.field.clone(),
-        sensor_spec: spec,
-        sensor_map: map,
+    // what `field_metrics` gives with the measure's threshold
+    let mut metrics = sol.metrics;
+    for k in DEA_THRESHOLD_METRICS {
+        metrics.remove(*k);
+    }
+    let payload = serde_json::to_vec(&KneeDeaFields {
+        field: sol.field,
+        lines: sol.lines,
         hole_centres,
     })
     .map_err(err)?;
     Ok(Product {
         summary,
-        metrics: sol.metrics,
+        metrics,
+        payload,
+    })
+}
+
+/// The metrics of [`crate::dea::knee::field_metrics`], which depend on the
+/// threshold: the measure stage's, not the solve's.
+const DEA_THRESHOLD_METRICS: &[&str] = &[
+    "contact_area",
+    "contact_area_medial",
+    "contact_area_lateral",
+    "mean_pressure",
+];
+
+/// What the knee DEA solve stores (its payload).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct KneeDeaFields {
+    /// Nodal pressure on the DEA grid (SI: m, Pa).
+    pub field: sensor::PressureField,
+    /// The grid's columns and the compartments' midline (mm).
+    pub lines: crate::dea::knee::GridLines,
+    /// Plateau-plane position (m) of each hole's centre.
+    pub hole_centres: Vec<[f64; 2]>,
+}
+
+/// The measure stage of a DEA knee: the field's threshold measures
+/// ([`crate::dea::knee::field_metrics`]) and the film.
+pub fn measure_knee_dea(raw: &KneeDeaFields, r: &KneeMeasureRecipe) -> Result<Product, StageError> {
+    let mut metrics = crate::dea::knee::field_metrics(&raw.field, &raw.lines, r.threshold * 1e6)
+        .map_err(|e| StageError::new(Stage::Measure, e))?;
+    let (film, summary, payload) = read_film(&raw.field, &raw.hole_centres, r)?;
+    metrics.extend(film);
+    Ok(Product {
+        summary,
+        metrics,
         payload,
     })
 }

@@ -41,8 +41,57 @@ pub enum KneeBone {
 pub struct KneeContact {
     /// Augmented-Lagrangian gap tolerance, mm.
     pub gap_tolerance: f64,
-    /// Contact threshold for the FE area and mean pressure, MPa.
+}
+
+/// How a solved knee is measured: the contact threshold of the areas and
+/// mean pressures, and the pressure film. Not part of a serialised recipe:
+/// the solve stages are keyed without it, the measure stage takes it as
+/// its own recipe ([`KneeMeasureRecipe`]); a recipe read back from a stage's
+/// parameters has the default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KneeMeasure {
+    /// Contact threshold for the areas and mean pressures, MPa.
     pub threshold: f64,
+    /// Sensor (SI: m, Pa, in the plateau plane); `None`: the default grid
+    /// of [`default_sensor`].
+    pub sensor: Option<SensorSpec>,
+}
+
+impl Default for KneeMeasure {
+    /// Threshold 0.1 MPa, the default sensor.
+    fn default() -> Self {
+        KneeMeasure {
+            threshold: 0.1,
+            sensor: None,
+        }
+    }
+}
+
+/// What the knee's measure stage takes besides the solve's raw fields.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KneeMeasureRecipe {
+    /// Contact threshold for the areas and mean pressures, MPa.
+    pub threshold: f64,
+    /// The pressure film.
+    pub sensor: SensorSpec,
+    /// `x` (m) of the line between the medial and lateral compartments.
+    pub midline: f64,
+}
+
+impl KneeMeasureRecipe {
+    /// The measure recipe of a knee recipe: its threshold and sensor (or
+    /// the default one), the compartments' midline.
+    pub fn of(r: &KneeRecipe) -> KneeMeasureRecipe {
+        KneeMeasureRecipe {
+            threshold: r.measure.threshold,
+            sensor: r
+                .measure
+                .sensor
+                .clone()
+                .unwrap_or_else(|| default_sensor(&r.knee)),
+            midline: midline(&r.knee),
+        }
+    }
 }
 
 /// Everything the knee solve needs (mm, N, MPa, deg).
@@ -66,9 +115,9 @@ pub struct KneeRecipe {
     pub contact: KneeContact,
     /// Newton settings.
     pub settings: SolverSettings,
-    /// Sensor (SI: m, Pa, in the plateau plane); `None`: the default grid
-    /// of [`default_sensor`].
-    pub sensor: Option<SensorSpec>,
+    /// How it is measured (not serialised: see [`KneeMeasure`]).
+    #[serde(skip)]
+    pub measure: KneeMeasure,
 }
 
 /// Newton settings of the knee: Newton–Krylov with 10 GMRES iterations
@@ -109,10 +158,9 @@ impl Default for KneeRecipe {
             mesh: KneeMeshParams::coarse(),
             contact: KneeContact {
                 gap_tolerance: 2e-3,
-                threshold: 0.1,
             },
             settings: knee_solver_settings(),
-            sensor: None,
+            measure: KneeMeasure::default(),
         }
     }
 }
@@ -172,8 +220,8 @@ pub fn check(recipe: &KneeRecipe) -> Result<(), StageError> {
         ));
     }
     if !(pos(recipe.contact.gap_tolerance)
-        && recipe.contact.threshold.is_finite()
-        && recipe.contact.threshold >= 0.0)
+        && recipe.measure.threshold.is_finite()
+        && recipe.measure.threshold >= 0.0)
     {
         return Err(err(
             "contact: gap tolerance must be > 0, threshold finite and ≥ 0",
