@@ -138,6 +138,7 @@ impl super::Specimen for SyntheticHipSpecimen {
             (Stage::Mesh, MESH_CODE),
             (Stage::Solve, HIP_FE_CODE),
             (Stage::Solve, DEA_CODE),
+            (Stage::Measure, MEASURE_CODE),
         ]
     }
 }
