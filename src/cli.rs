@@ -48,6 +48,27 @@ pub enum Command {
         /// it is split to fit 100 columns).
         #[arg(long)]
         wide: bool,
+        #[command(flatten)]
+        executor: ExecutorArgs,
+    },
+    /// Compute one stage of a study against a shared cache: the work of
+    /// one Slurm array task (`run --executor slurm` submits these).
+    #[command(hide = true)]
+    SlurmTask {
+        /// The study file.
+        file: PathBuf,
+        /// The shared cache.
+        #[arg(long)]
+        cache_dir: PathBuf,
+        /// The level's task file (one `stage key` line per task).
+        #[arg(long)]
+        tasks: PathBuf,
+        /// The task's line (`$SLURM_ARRAY_TASK_ID`).
+        #[arg(long)]
+        index: usize,
+        /// The run's `--only`, so the task plans the same cases.
+        #[arg(long)]
+        only: Option<String>,
     },
     /// Print the summary and metrics table of a run log (read as far as
     /// it is intact).
@@ -146,6 +167,54 @@ pub enum Command {
     },
 }
 
+/// Where a run computes its stages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExecutorKind {
+    /// This machine's threads (`--jobs`).
+    Local,
+    /// Slurm job arrays on a cluster sharing the cache folder.
+    Slurm,
+}
+
+/// `run`'s executor options.
+#[derive(Debug, clap::Args)]
+pub struct ExecutorArgs {
+    /// Where stages missing from the cache are computed.
+    #[arg(long, value_enum, default_value = "local")]
+    pub executor: ExecutorKind,
+    /// Slurm partition.
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Slurm account.
+    #[arg(long)]
+    pub account: Option<String>,
+    /// Slurm time limit: `1:00:00` for every stage, or per stage kind,
+    /// `mesh=10:00,solve=4:00:00`.
+    #[arg(long)]
+    pub time: Option<String>,
+    /// Slurm memory: `4G`, or per stage kind, `solve=16G`.
+    #[arg(long)]
+    pub mem: Option<String>,
+    /// A further `sbatch` argument (repeat for several), e.g. `--sbatch=--qos=short`.
+    #[arg(long = "sbatch", allow_hyphen_values = true)]
+    pub sbatch: Vec<String>,
+}
+
+impl ExecutorArgs {
+    /// The first Slurm option given, if any (they need `--executor slurm`).
+    fn slurm_option(&self) -> Option<&'static str> {
+        [
+            ("--partition", self.partition.is_some()),
+            ("--account", self.account.is_some()),
+            ("--time", self.time.is_some()),
+            ("--mem", self.mem.is_some()),
+            ("--sbatch", !self.sbatch.is_empty()),
+        ]
+        .into_iter()
+        .find_map(|(o, given)| given.then_some(o))
+    }
+}
+
 /// Options shared by commands that run stages.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
@@ -214,7 +283,15 @@ fn dispatch(cli: Cli) -> Result<ExitCode, String> {
             run,
             runs_dir,
             wide,
-        } => run_study(&file, &run, &runs_dir, wide),
+            executor,
+        } => run_study(&file, &run, &runs_dir, wide, &executor),
+        Command::SlurmTask {
+            file,
+            cache_dir,
+            tasks,
+            index,
+            only,
+        } => slurm_task(&file, &cache_dir, &tasks, index, only),
         Command::Show { file, wide, json } => show(&file, wide, json),
         Command::Cache { action, cache_dir } => cache(action, &cache_dir),
         Command::Export {
@@ -359,12 +436,96 @@ fn width(wide: bool) -> Option<usize> {
     (!wide).then_some(report::WIDTH)
 }
 
-fn run_study(file: &Path, args: &RunArgs, runs_dir: &Path, wide: bool) -> Result<ExitCode, String> {
+/// Submit the stages a run lacks to Slurm (see [`runner::slurm`]).
+fn slurm_executor(
+    file: &Path,
+    s: &Study,
+    opts: &RunOptions,
+    ex: &ExecutorArgs,
+) -> Result<runner::slurm::Slurm, String> {
+    use runner::slurm::{Slurm, SlurmSettings, SlurmWork};
+    let err = |e: runner::slurm::SlurmError| format!("error: {e}");
+    let per_stage = |option, v: &Option<String>| {
+        v.as_deref()
+            .map(|v| SlurmSettings::per_stage(option, v))
+            .transpose()
+            .map(Option::unwrap_or_default)
+            .map_err(err)
+    };
+    let settings = SlurmSettings {
+        partition: ex.partition.clone(),
+        account: ex.account.clone(),
+        time: per_stage("time", &ex.time)?,
+        mem: per_stage("mem", &ex.mem)?,
+        extra: ex.sbatch.clone(),
+    };
+    let work = SlurmWork::new(file, opts).map_err(err)?;
+    let slurm = Slurm::submit_missing(s, &StandardPipeline, opts, &work, &settings).map_err(err)?;
+    if !opts.quiet {
+        eprintln!(
+            "slurm: {} stages in {} job arrays{}",
+            slurm.task_count(),
+            slurm.jobs().len(),
+            if slurm.jobs().is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", slurm.jobs().join(", "))
+            }
+        );
+    }
+    Ok(slurm)
+}
+
+/// One Slurm array task: compute the stage on line `index` of `tasks`.
+fn slurm_task(
+    file: &Path,
+    cache_dir: &Path,
+    tasks: &Path,
+    index: usize,
+    only: Option<String>,
+) -> Result<ExitCode, String> {
+    let (_, s) = load(file)?;
+    let opts = RunOptions {
+        jobs: 1,
+        only,
+        quiet: false,
+        cache_dir: cache_dir.to_path_buf(),
+    };
+    let (stage, key, status) = runner::slurm::run_task(&s, &StandardPipeline, &opts, tasks, index)
+        .map_err(|e| format!("error: {e}"))?;
+    println!("{} {}: {status:?}", stage.name(), key.hex());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn run_study(
+    file: &Path,
+    args: &RunArgs,
+    runs_dir: &Path,
+    wide: bool,
+    ex: &ExecutorArgs,
+) -> Result<ExitCode, String> {
     let (source, s) = load(file)?;
     let opts = args.options();
     let started = now_unix();
     let pipeline = StandardPipeline;
-    let report = runner::run(&s, &pipeline, &opts).map_err(|e| format!("error: {e}"))?;
+    let slurm = match ex.executor {
+        ExecutorKind::Local => {
+            if let Some(o) = ex.slurm_option() {
+                return Err(format!(
+                    "error: {o} is a Slurm option; add --executor slurm"
+                ));
+            }
+            None
+        }
+        ExecutorKind::Slurm => Some(slurm_executor(file, &s, &opts, ex)?),
+    };
+    let report = runner::run_with(
+        &s,
+        &pipeline,
+        &opts,
+        slurm.as_ref().map(|x| x as &dyn runner::Executor),
+    )
+    .map_err(|e| format!("error: {e}"))?;
     for w in &report.warnings {
         eprintln!("{w}");
     }

@@ -164,7 +164,8 @@ impl Cache {
         Ok(())
     }
 
-    /// Every file in the store.
+    /// Every file in the stage folders of the store (not the executor's
+    /// `.slurm/` folder of task files and job logs).
     pub fn list(&self) -> Result<Vec<Listed>, CacheError> {
         let mut out = Vec::new();
         let stages = match fs::read_dir(&self.root) {
@@ -178,10 +179,17 @@ impl Cache {
             }
         };
         for stage in stages.filter_map(Result::ok) {
+            // `.slurm/` holds the executor's task files and job logs
+            if stage.file_name().to_string_lossy().starts_with('.') {
+                continue;
+            }
             let Ok(files) = fs::read_dir(stage.path()) else {
                 continue;
             };
             for f in files.filter_map(Result::ok) {
+                if f.file_type().is_ok_and(|t| t.is_dir()) {
+                    continue;
+                }
                 let path = f.path();
                 let name = f.file_name().to_string_lossy().to_string();
                 let kind = if name.starts_with(crate::shared_fs::PARTIAL_PREFIX) {

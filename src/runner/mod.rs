@@ -12,6 +12,7 @@ pub mod cache;
 pub mod export;
 pub mod key;
 pub mod knee;
+pub mod slurm;
 pub mod stages;
 
 use crate::measure::{Metrics, Stage};
@@ -217,6 +218,60 @@ pub struct RunOptions {
     pub cache_dir: PathBuf,
 }
 
+/// Computes stages elsewhere (a cluster's jobs) against the shared cache;
+/// [`run_with`] waits for them instead of computing on this machine.
+pub trait Executor: Send + Sync {
+    /// Wait until the stage `stage` with `key` has been computed and stored
+    /// in the cache (its job ended), or say why it was not: the job's id,
+    /// state and the tail of its log.
+    fn wait_for(
+        &self,
+        stage: Stage,
+        key: &Key,
+        progress: &Progress<'_>,
+    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>>;
+
+    /// Whether this executor was given the stage to compute (the run then
+    /// reports it computed, even when its job finished before the run
+    /// looked). Stages it was not given are computed on this machine.
+    fn submitted(&self, stage: Stage, key: &Key) -> bool;
+}
+
+/// Why [`compute_stage`] computed nothing.
+#[derive(Debug, thiserror::Error)]
+pub enum StageJobError {
+    /// The study could not be planned.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// No case of the study has the stage (the study or the code changed
+    /// since the work was described).
+    #[error("the study has no {stage} stage with key {key}")]
+    NotPlanned {
+        /// The stage.
+        stage: &'static str,
+        /// Its key, hex.
+        key: String,
+    },
+    /// The stage's upstream stage is not in the cache (its job failed).
+    #[error("the upstream {stage} stage ({key}) has no entry in the cache")]
+    UpstreamMissing {
+        /// The upstream stage.
+        stage: &'static str,
+        /// Its key, hex.
+        key: String,
+    },
+    /// The stage itself failed; nothing was stored.
+    #[error("{stage} {key} failed: {message}")]
+    Failed {
+        /// The stage.
+        stage: &'static str,
+        /// Its key, hex.
+        key: String,
+        /// Why.
+        message: String,
+    },
+}
+
 impl Default for RunOptions {
     fn default() -> Self {
         RunOptions {
@@ -368,20 +423,16 @@ struct Done {
     seconds: f64,
 }
 
-/// Run the cases of a study through a pipeline.
-pub fn run(
-    study: &Study,
+/// Plan and key every stage of every case: each case's chain, and the
+/// unique stages by stage and key.
+#[allow(clippy::type_complexity)]
+fn key_cases(
+    cases: &[Case],
     pipeline: &dyn Pipeline,
-    opts: &RunOptions,
-) -> Result<RunReport, RunError> {
-    let started = Instant::now();
-    let cases = select_cases(study, opts.only.as_deref())?;
-    let cache = Cache::new(&opts.cache_dir);
-
-    // Plan and key every stage of every case.
+) -> Result<(Vec<Vec<ChainLink>>, BTreeMap<(Stage, Key), Node>), RunError> {
     let mut chains: Vec<Vec<ChainLink>> = Vec::new();
     let mut nodes: BTreeMap<(Stage, Key), Node> = BTreeMap::new();
-    for case in &cases {
+    for case in cases {
         let mut chain = Vec::new();
         let mut upstream: Option<Key> = None;
         let mut broken: Option<String> = None;
@@ -428,6 +479,135 @@ pub fn run(
         chains.push(chain);
     }
 
+    Ok((chains, nodes))
+}
+
+/// The stages the selected cases of a study need that the cache does not
+/// hold (whole and verified), upstream levels first: what an executor
+/// must compute.
+pub fn missing_stages(
+    study: &Study,
+    pipeline: &dyn Pipeline,
+    opts: &RunOptions,
+) -> Result<Vec<(Stage, Key)>, RunError> {
+    let cases = select_cases(study, opts.only.as_deref())?;
+    let (_, nodes) = key_cases(&cases, pipeline)?;
+    let cache = Cache::new(&opts.cache_dir);
+    Ok(nodes
+        .keys()
+        .filter(|(s, k)| !matches!(cache.get(s.name(), k), Lookup::Hit(_)))
+        .copied()
+        .collect())
+}
+
+/// Compute the one stage `stage` with `key` of a study's cases against
+/// the cache, as a run would (claimed, stored on success), reading its
+/// upstream stage from the cache: the work of one executor job.
+pub fn compute_stage(
+    study: &Study,
+    pipeline: &dyn Pipeline,
+    opts: &RunOptions,
+    stage: Stage,
+    key: &Key,
+) -> Result<Status, StageJobError> {
+    let cases = select_cases(study, opts.only.as_deref())?;
+    let (_, nodes) = key_cases(&cases, pipeline)?;
+    let node = nodes
+        .get(&(stage, *key))
+        .ok_or_else(|| StageJobError::NotPlanned {
+            stage: stage.name(),
+            key: key.hex(),
+        })?;
+    let cache = Cache::new(&opts.cache_dir);
+    let mut done = BTreeMap::new();
+    if let Some(u) = node.upstream {
+        let up_stage = nodes
+            .keys()
+            .find(|(_, k)| *k == u)
+            .map_or(Stage::Geometry, |(s, _)| *s);
+        let Lookup::Hit(e) = cache.get(up_stage.name(), &u) else {
+            return Err(StageJobError::UpstreamMissing {
+                stage: up_stage.name(),
+                key: u.hex(),
+            });
+        };
+        done.insert(
+            u,
+            Done {
+                status: Status::Hit,
+                meta: Some(e.meta),
+                payload: Some(std::sync::Arc::new(e.payload)),
+                seconds: 0.0,
+            },
+        );
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs.max(1))
+        .build()
+        .map_err(|e| RunError::Pool {
+            jobs: opts.jobs,
+            message: e.to_string(),
+        })?;
+    let warnings = Mutex::new(Vec::new());
+    let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::hidden());
+    let log = (!opts.quiet).then(|| PlainLog {
+        started: Instant::now(),
+        stages: 1,
+        ended: std::sync::atomic::AtomicUsize::new(0),
+    });
+    let ctx = NodeContext {
+        done: &done,
+        cache: &cache,
+        pipeline,
+        warnings: &warnings,
+        bar: &bar,
+        log: log.as_ref(),
+        executor: None,
+    };
+    let d = pool.install(|| run_node(key, node, &ctx, Wait::Yes));
+    for w in warnings.into_inner().unwrap_or_default() {
+        eprintln!("{w}");
+    }
+    match d.map(|d| d.status) {
+        Some(Status::Failed(message)) => Err(StageJobError::Failed {
+            stage: stage.name(),
+            key: key.hex(),
+            message,
+        }),
+        Some(s) => Ok(s),
+        // Wait::Yes always ends with the stage's outcome
+        None => Err(StageJobError::Failed {
+            stage: stage.name(),
+            key: key.hex(),
+            message: "not run".into(),
+        }),
+    }
+}
+
+/// Run the cases of a study through a pipeline.
+pub fn run(
+    study: &Study,
+    pipeline: &dyn Pipeline,
+    opts: &RunOptions,
+) -> Result<RunReport, RunError> {
+    run_with(study, pipeline, opts, None)
+}
+
+/// [`run`], with the stages missing from the cache computed by `executor`
+/// (its jobs store them in the shared cache; the run waits for each and
+/// reads it) instead of on this machine when one is given.
+pub fn run_with(
+    study: &Study,
+    pipeline: &dyn Pipeline,
+    opts: &RunOptions,
+    executor: Option<&dyn Executor>,
+) -> Result<RunReport, RunError> {
+    let started = Instant::now();
+    let cases = select_cases(study, opts.only.as_deref())?;
+    let cache = Cache::new(&opts.cache_dir);
+
+    let (chains, nodes) = key_cases(&cases, pipeline)?;
+
     let bar = if opts.quiet {
         ProgressBar::with_draw_target(Some(nodes.len() as u64), ProgressDrawTarget::hidden())
     } else {
@@ -470,6 +650,7 @@ pub fn run(
         }
         bar.set_message(format!("{} ({} to do)", level.name(), todo.len()));
         let ctx = NodeContext {
+            executor,
             done: &done,
             cache: &cache,
             pipeline,
@@ -594,6 +775,8 @@ pub fn run(
 /// What every stage of a level runs against: the finished upstream
 /// stages, the cache, the pipeline and the progress sinks.
 struct NodeContext<'a> {
+    /// Computes stages elsewhere instead of on this machine.
+    executor: Option<&'a dyn Executor>,
     done: &'a BTreeMap<Key, Done>,
     cache: &'a Cache,
     pipeline: &'a dyn Pipeline,
@@ -714,6 +897,11 @@ fn run_node_inner(
     let mut corrupt: Option<String> = None;
     let mut waited_for: Option<String> = None;
     let mut poll = POLL_FIRST;
+    if let Some(ex) = ctx.executor
+        && ex.submitted(node.planned.stage, key)
+    {
+        return Some(wait_elsewhere(ex, key, node, ctx, t0));
+    }
     loop {
         match cache.get(stage, key) {
             Lookup::Hit(entry) => return Some(hit(entry)),
@@ -760,6 +948,51 @@ fn run_node_inner(
         let d = compute_node(key, node, ctx, who, t0, upstream_payload, corrupt.is_some());
         drop(claim);
         return Some(d);
+    }
+}
+
+/// A stage computed by an executor's job: waited for, then read from the
+/// cache.
+fn wait_elsewhere(
+    ex: &dyn Executor,
+    key: &Key,
+    node: &Node,
+    ctx: &NodeContext<'_>,
+    t0: Instant,
+) -> Done {
+    let stage = node.planned.stage;
+    // on the bar every poll; as a plain line when the counts change, at
+    // most once per PlainLog::EVERY
+    let last = Mutex::new((None::<Instant>, String::new()));
+    let progress = |line: &str| {
+        ctx.bar.set_message(format!("{}: {line}", stage.name()));
+        if let Some(log) = ctx.log
+            && let Ok(mut last) = last.lock()
+            && last.1 != line
+            && last.0.is_none_or(|t| t.elapsed() >= PlainLog::EVERY)
+        {
+            *last = (Some(Instant::now()), line.to_string());
+            log.line(&format!("{} {}", node.label, stage.name()), line);
+        }
+    };
+    let failed = |m: String| Done {
+        status: Status::Failed(m),
+        meta: None,
+        payload: None,
+        seconds: t0.elapsed().as_secs_f64(),
+    };
+    if let Err(e) = ex.wait_for(stage, key, &progress) {
+        return failed(e.to_string());
+    }
+    match ctx.cache.get(stage.name(), key) {
+        Lookup::Hit(entry) => Done {
+            status: Status::Computed,
+            meta: Some(entry.meta),
+            payload: Some(std::sync::Arc::new(entry.payload)),
+            seconds: t0.elapsed().as_secs_f64(),
+        },
+        Lookup::Miss => failed("its job ended without storing a result".into()),
+        Lookup::Corrupt(r) => failed(format!("its job stored a corrupt entry: {r}")),
     }
 }
 
