@@ -17,7 +17,8 @@ use arthro::study::units::Dimension;
 
 /// A study whose specimen, variant and load have the given kinds: the hip
 /// (hollow bone, so that the shell extent is read; a %BW load, so that the
-/// body weight is read), the block or the knee, by the kind asked for.
+/// body weight is read), the surface hip, the block or the knee, by the
+/// kind asked for.
 fn study_for(block: &str, kind: &str) -> String {
     let hip = |variant: &str, load: &str| {
         format!(
@@ -51,8 +52,25 @@ fn study_for(block: &str, kind: &str) -> String {
              load l = axial {{ force = 500 N }}\n"
         )
     };
+    // the bundled LibHip m4 left, its LPS frame written as explicit axes so
+    // that the axes are read
+    let surface_hip = "study s {}\n\
+         material c = neo_hookean { G = 13.6 MPa, nu = 0.45 }\n\
+         material b = elastic { E = 17 GPa, nu = 0.29 }\n\
+         material other = elastic { E = 5 GPa, nu = 0.2 }\n\
+         specimen x = surface_hip {\n\
+             femoral_cartilage = \"data/libhip/m4_cg_jnt_lhip_fc_wo_gap.stl\"\n\
+             acetabular_cartilage = \"data/libhip/m4_cg_jnt_lhip_ac_wo_gap.stl\"\n\
+             frame = axes, frame_right = (-1, 0, 0), frame_anterior = (0, -1, 0)\n\
+             frame_superior = (0, 0, 1), side = left\n\
+             cartilage = c, bone = b, body_weight = 800 N\n\
+         }\n\
+         variant v = constant_thickness\n\
+         load l = walking { magnitude = 238 %BW, direction = (0, 0, 1) }\n"
+        .to_string();
     match (block, kind) {
         ("specimen", "layered_block") => block_study("unconfined"),
+        ("specimen", "surface_hip") => surface_hip,
         ("specimen", "synthetic_knee") => knee("intact"),
         ("variant", "unconfined" | "confined") => block_study(kind),
         ("variant", "intact" | "defect" | "graft" | "pin") => knee(kind),

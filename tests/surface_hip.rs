@@ -220,3 +220,97 @@ fn loads_of_a_left_hip_are_mirrored() {
     assert_eq!(Side::Right.load_to_specimen(f), f);
     assert_eq!(Side::Left.load_to_specimen(f), [0.276, 0.096, 0.956]);
 }
+
+/// A study of m4 left with its files at `fc` and `ac`, one model and one
+/// activity, coarse.
+fn m4_study(fc: &std::path::Path, ac: &std::path::Path) -> arthro::study::Study {
+    arthro::study::check_source(&format!(
+        "study m4 {{}}\n\
+         material cartilage = neo_hookean {{ G = 13.6 MPa, incompressible }}\n\
+         material cortical = elastic {{ E = 17 GPa, nu = 0.29 }}\n\
+         specimen hip = surface_hip {{\n\
+             femoral_cartilage = \"{}\"\n\
+             acetabular_cartilage = \"{}\"\n\
+             frame = lps, side = left, body_weight = 836 N\n\
+             cartilage = cartilage, bone = cortical\n\
+         }}\n\
+         variant ssm = subject_specific\n\
+         load walking = walking {{ magnitude = 238 %BW, direction = (-0.276, 0.096, 0.956) }}\n\
+         mesh {{ element_size = 3 mm, cartilage_layers = 2, bone_layers = 1 }}\n\
+         solver {{ method = fe, pressure_threshold = 0.1 MPa, load_steps = 4 }}\n",
+        fc.display(),
+        ac.display()
+    ))
+    .unwrap()
+}
+
+/// The real coarse SSM under walking through the runner (the
+/// `anderson2010_hip_real` study's first case): the contact carries the
+/// load (the solve fails beyond `FORCE_BALANCE`, 1e-4 of it), the load is
+/// mirrored into the left hip's frame, and the files' bytes are in the key:
+/// an edited file header (same geometry) recomputes the geometry, the same
+/// bytes hit. Cost: one coarse FE solve, about 12 s in release.
+#[test]
+fn real_hip_solves_through_the_runner_and_files_key_it() {
+    use arthro::runner::stages::StandardPipeline;
+    use arthro::runner::{RunOptions, Status, run};
+    use arthro::stage::Stage;
+    let dir = tempfile::tempdir().unwrap();
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/libhip");
+    let fc = dir.path().join("fc.stl");
+    let ac = dir.path().join("ac.stl");
+    std::fs::copy(data.join("m4_cg_jnt_lhip_fc_wo_gap.stl"), &fc).unwrap();
+    std::fs::copy(data.join("m4_cg_jnt_lhip_ac_wo_gap.stl"), &ac).unwrap();
+    let study = m4_study(&fc, &ac);
+    let options = RunOptions {
+        jobs: 2,
+        only: None,
+        quiet: true,
+        cache_dir: dir.path().join("cache"),
+    };
+    let report = run(&study, &StandardPipeline, &options).unwrap();
+    let case = &report.cases[0];
+    for s in &case.stages {
+        assert_eq!(s.status, Status::Computed, "{:?}", s.stage);
+    }
+    let m = case.metrics();
+    // 238 %BW of 836 N along the study's direction
+    let applied = 2.38 * 836.0;
+    assert!(
+        (m["applied_force"] - applied).abs() < 1e-3 * applied,
+        "{m:?}"
+    );
+    let applied = m["applied_force"];
+    assert!(
+        (m["contact_force"] - applied).abs() <= 1e-4 * applied,
+        "{m:?}"
+    );
+    let solve = &case.stages[2].summary;
+    let f: [f64; 3] = serde_json::from_value(solve["force_specimen_frame_n"].clone()).unwrap();
+    let p: [f64; 3] = serde_json::from_value(solve["force_pelvis_frame_n"].clone()).unwrap();
+    assert!(p[0] < 0.0 && p[2] > 0.0, "{p:?}");
+    assert_eq!(f, [-p[0], p[1], p[2]]);
+    assert!(solve["assumption"].as_str().unwrap().contains("mirrored"));
+    // a real hip's contact: MPa peaks, a patch of hundreds of mm²
+    assert!((2e6..2e7).contains(&m["peak_pressure"]), "{m:?}");
+    assert!((3e-4..3e-3).contains(&m["contact_area"]), "{m:?}");
+    let geometry_key = case.stages[0].key;
+
+    // the same bytes: every stage hits
+    let again = run(&study, &StandardPipeline, &options).unwrap();
+    assert!(
+        again.cases[0]
+            .stages
+            .iter()
+            .all(|s| s.status == Status::Hit)
+    );
+    // another STL header, the same triangles: the geometry is computed again
+    let mut bytes = std::fs::read(&fc).unwrap();
+    bytes[..8].copy_from_slice(b"EDITED  ");
+    std::fs::write(&fc, &bytes).unwrap();
+    let edited = run(&study, &arthro::runner::export::MeshesOnly, &options).unwrap();
+    let g = &edited.cases[0].stages[0];
+    assert_eq!(g.stage, Stage::Geometry);
+    assert_eq!(g.status, Status::Computed);
+    assert_ne!(g.key, geometry_key);
+}

@@ -398,10 +398,12 @@ pub fn unavailable(metric: &str, specimen_kind: &str, dea: bool) -> Option<&'sta
         }
         "synthetic_knee" if BLOCK.contains(&metric) => Some("is a block-compression metric"),
         "synthetic_knee" if metric == "contact_ap" => Some("is a hip metric"),
-        "synthetic_hip" if dea && metric == "newton_iterations" => {
+        "synthetic_hip" | "surface_hip" if dea && metric == "newton_iterations" => {
             Some("is not reported by the DEA solver")
         }
-        "synthetic_hip" if BLOCK.contains(&metric) => Some("is a block-compression metric"),
+        "synthetic_hip" | "surface_hip" if BLOCK.contains(&metric) => {
+            Some("is a block-compression metric")
+        }
         "layered_block" if spec == Stage::Geometry => Some("is a hip geometry metric"),
         "layered_block" if CONTACT.contains(&metric) => {
             Some("is a contact metric; a block has no contact")

@@ -13,7 +13,6 @@ use crate::fe::element::HEX8_FACES;
 use crate::measure::Stage;
 use crate::report::figures::{BarChart, MapFigure, MapPanel, project_cup};
 use crate::runner::key::Key;
-use crate::runner::stages::HipMeshPayload;
 use crate::runner::{CaseResult, RunReport};
 use rayon::prelude::*;
 use serde::Deserialize;
@@ -44,6 +43,13 @@ pub struct HipPressureField {
     /// or below the threshold): the solver's face value, before the nodal
     /// averaging of `values`.
     pub triangle_pressure: Vec<f64>,
+}
+
+/// The part of a hip mesh stage's payload (synthetic or surface hip) that
+/// the pictures use.
+#[derive(Deserialize)]
+struct MeshPictureData {
+    mesh: crate::mesh::HexMesh,
 }
 
 /// The parts of a hip FE solve's cached payload that the pictures use
@@ -78,7 +84,7 @@ pub fn hip_pressure_fields(report: &RunReport) -> Vec<HipPressureField> {
         .collect();
     // a mesh is shared by the cases of one variant: decode it once
     let mesh_keys: BTreeSet<Key> = keyed.iter().map(|&(_, mk, _)| mk).collect();
-    let meshes: BTreeMap<Key, HipMeshPayload> = mesh_keys
+    let meshes: BTreeMap<Key, MeshPictureData> = mesh_keys
         .into_par_iter()
         .filter_map(|mk| Some((mk, serde_json::from_slice(report.product(&mk)?).ok()?)))
         .collect();
@@ -95,7 +101,7 @@ pub fn hip_pressure_fields(report: &RunReport) -> Vec<HipPressureField> {
 /// One case's field from its decoded mesh and solve products.
 fn pressure_field(
     c: &CaseResult,
-    mesh: &HipMeshPayload,
+    mesh: &MeshPictureData,
     solve: &SolvePictureData,
 ) -> Option<HipPressureField> {
     let faces = mesh.mesh.face_sets.get("acetabular_articular")?;

@@ -200,11 +200,17 @@ fn case_deck(case: &Case, hex: &HexMesh, out: &mut Vec<u8>) -> Result<(), String
             let model = stages::block_model(hex, &recipe).map_err(|e| e.to_string())?;
             crate::fe::export::write_inp(&model, out).map_err(|e| e.to_string())
         }
-        "synthetic_hip" if case.inputs.solver.method == crate::study::typed::Method::Dea => {
+        "synthetic_hip" | "surface_hip"
+            if case.inputs.solver.method == crate::study::typed::Method::Dea =>
+        {
             Err("solver = dea: no FE model to export".into())
         }
-        "synthetic_hip" => {
-            let recipe = stages::hip_fe_recipe(case)?;
+        "synthetic_hip" | "surface_hip" => {
+            let recipe = if case.specimen.kind == "surface_hip" {
+                crate::specimen::surface_hip::solve_recipe(case)?.surface_hip_fe
+            } else {
+                stages::hip_fe_recipe(case)?
+            };
             let (model, slave, master) =
                 stages::hip_fe_model(hex, &recipe).map_err(|e| e.to_string())?;
             let deck = hip_ccx_deck(

@@ -18,6 +18,7 @@
 pub mod block;
 pub mod hip;
 pub mod knee;
+pub mod surface_hip;
 
 use crate::measure::Metrics;
 use crate::mesh::{self, HexMesh};
@@ -101,6 +102,7 @@ pub fn all() -> &'static [&'static dyn Specimen] {
         &hip::SyntheticHipSpecimen,
         &block::LayeredBlockSpecimen,
         &knee::SyntheticKneeSpecimen,
+        &surface_hip::SurfaceHipSpecimen,
     ]
 }
 
@@ -126,7 +128,12 @@ pub(crate) fn from_params<T: serde::de::DeserializeOwned>(
 
 /// The hex mesh inside a mesh-stage payload (hip or block).
 pub fn decode_mesh(payload: &[u8]) -> Result<HexMesh, String> {
-    if let Ok(h) = serde_json::from_slice::<hip::HipMeshPayload>(payload) {
+    /// Any hip mesh payload: its `mesh` beside the geometry.
+    #[derive(serde::Deserialize)]
+    struct WithMesh {
+        mesh: HexMesh,
+    }
+    if let Ok(h) = serde_json::from_slice::<WithMesh>(payload) {
         return Ok(h.mesh);
     }
     serde_json::from_slice::<HexMesh>(payload).map_err(|e| format!("mesh payload: {e}"))

@@ -158,6 +158,31 @@ pub struct BlockSpec {
     pub kinds: &'static [KindSpec],
 }
 
+/// A hip from segmentation surfaces (`crate::geometry::surface_hip`).
+const SURFACE_HIP_FIELDS: &[FieldSpec] = &[
+    // paths relative to the directory arthro runs in
+    req("femoral_cartilage", Text),
+    req("acetabular_cartilage", Text),
+    choice("units", &["mm", "cm", "m"], "mm"),
+    // which way the files' axes point; `axes`: frame_right, frame_anterior
+    // and frame_superior give the patient's directions in file coordinates
+    req("frame", Choice(&["lps", "ras", "axes"])),
+    opt("frame_right", Vector(D::NONE)),
+    opt("frame_anterior", Vector(D::NONE)),
+    opt("frame_superior", Vector(D::NONE)),
+    req("side", Choice(&["left", "right"])),
+    opt("body_weight", Number(D::FORCE)),
+    req("cartilage", MaterialRef),
+    req("bone", MaterialRef),
+    def("femoral_cortical_thickness", Number(D::LENGTH), 1.5e-3),
+    def("acetabular_cortical_thickness", Number(D::LENGTH), 1.5e-3),
+    def("min_thickness", Number(D::LENGTH), 0.3e-3).within(
+        0.01e-3,
+        2e-3,
+        "the thinnest real cartilage that is meshed (the layers taper to nothing at their edges)",
+    ),
+];
+
 const HIP_FIELDS: &[FieldSpec] = &[
     def("seed", Integer, 4.0),
     opt("body_weight", Number(D::FORCE)),
@@ -416,6 +441,11 @@ pub const BLOCKS: &[BlockSpec] = &[
                 doc: "a seeded synthetic tibiofemoral joint with cartilage; bone E = bone_k x BV/TV",
                 fields: KNEE_FIELDS,
             },
+            KindSpec {
+                name: "surface_hip",
+                doc: "a real hip from segmented cartilage: one closed surface per layer (STL, VTK or OBJ)",
+                fields: SURFACE_HIP_FIELDS,
+            },
         ],
     },
     BlockSpec {
@@ -626,7 +656,7 @@ pub fn applies_to(keyword: &str, kind: &str) -> &'static [&'static str] {
         ("variant", "intact" | "defect" | "graft" | "pin") | ("load", "axial") => {
             &["synthetic_knee"]
         }
-        ("variant", _) | ("load", _) => &["synthetic_hip"],
+        ("variant", _) | ("load", _) => &["synthetic_hip", "surface_hip"],
         _ => &[],
     }
 }

@@ -22,6 +22,7 @@ use super::model::{Entity, Param};
 use super::schema::{self, FieldType, KindSpec};
 use super::units::{Dimension, solver};
 use crate::geometry::knee::{Condyle, PinMaterial};
+use crate::geometry::surface_hip::{InputFrame, LengthUnit, Side, SurfaceHipParams};
 use crate::geometry::variant::Variant as HipModel;
 use serde::{Deserialize, Serialize};
 
@@ -87,6 +88,8 @@ pub enum Specimen {
     LayeredBlock(LayeredBlock),
     /// `synthetic_knee`.
     SyntheticKnee(SyntheticKnee),
+    /// `surface_hip`.
+    SurfaceHip(Box<SurfaceHip>),
 }
 
 impl Specimen {
@@ -151,6 +154,7 @@ impl Specimen {
                 rigid_bone: r.flag("rigid_bone")?,
                 placement_gap: r.length("placement_gap")?,
             }),
+            "surface_hip" => Specimen::SurfaceHip(Box::new(SurfaceHip::build(&r, materials)?)),
             other => return Err(r.error(format!("no typed model for specimen kind `{other}`"))),
         })
     }
@@ -161,6 +165,7 @@ impl Specimen {
             Specimen::SyntheticHip(_) => "synthetic_hip",
             Specimen::LayeredBlock(_) => "layered_block",
             Specimen::SyntheticKnee(_) => "synthetic_knee",
+            Specimen::SurfaceHip(_) => "surface_hip",
         }
     }
 }
@@ -227,6 +232,67 @@ pub struct SyntheticHip {
     pub fossa_deg: Option<f64>,
     /// Notch width, deg.
     pub notch_width_deg: Option<f64>,
+}
+
+/// A hip from segmented cartilage surfaces (`surface_hip`): the files,
+/// their units, frame and side, and the generated cortical shells (mm).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SurfaceHip {
+    /// Files, units, frame, side, shell and minimum cartilage thickness
+    /// (mm), as the geometry takes them.
+    pub params: SurfaceHipParams,
+    /// Body weight, N (for loads in %BW).
+    pub body_weight: Option<f64>,
+    /// Cartilage law.
+    pub cartilage: MaterialLaw,
+    /// Bone law.
+    pub bone: MaterialLaw,
+}
+
+impl SurfaceHip {
+    fn build(r: &Reader<'_>, materials: &[Entity]) -> Result<SurfaceHip, ModelError> {
+        let units = match r.choice("units")? {
+            "cm" => LengthUnit::Cm,
+            "m" => LengthUnit::M,
+            _ => LengthUnit::Mm,
+        };
+        let frame = match r.choice("frame")? {
+            "lps" => InputFrame::Lps,
+            "ras" => InputFrame::Ras,
+            _ => {
+                let axis = |f: &str| {
+                    r.vector(f, Dimension::NONE)?
+                        .ok_or_else(|| r.error(format!("`frame = axes` needs `{f}`")))
+                };
+                InputFrame::Axes {
+                    right: axis("frame_right")?,
+                    anterior: axis("frame_anterior")?,
+                    superior: axis("frame_superior")?,
+                }
+            }
+        };
+        let side = match r.choice("side")? {
+            "left" => Side::Left,
+            _ => Side::Right,
+        };
+        let mut params = SurfaceHipParams::new(
+            r.req(r.text("femoral_cartilage")?, "femoral_cartilage")?,
+            r.req(r.text("acetabular_cartilage")?, "acetabular_cartilage")?,
+            units,
+            frame,
+            side,
+        );
+        let mm = |f: &str| r.req(r.length(f)?, f);
+        params.femoral_cortical_thickness = mm("femoral_cortical_thickness")?;
+        params.acetabular_cortical_thickness = mm("acetabular_cortical_thickness")?;
+        params.min_thickness = mm("min_thickness")?;
+        Ok(SurfaceHip {
+            params,
+            body_weight: r.force("body_weight")?,
+            cartilage: r.material("cartilage", materials)?,
+            bone: r.material("bone", materials)?,
+        })
+    }
 }
 
 /// How the hip's deformable cortical shells are held.
@@ -778,6 +844,19 @@ impl<'a> Reader<'a> {
             return Err(self.error(format!("`{field}` = `{v}` is none of {options:?}")));
         }
         Ok(v)
+    }
+
+    /// A text (a file path), written or absent.
+    fn text(&self, field: &str) -> Result<Option<&'a str>, ModelError> {
+        let spec = self.spec(field)?;
+        if spec.ty != FieldType::Text {
+            return Err(self.error(format!("`{field}` is {:?}, not a text", spec.ty)));
+        }
+        match self.e.params.get(field) {
+            Some(Param::Text(s)) | Some(Param::Name(s)) => Ok(Some(s.as_str())),
+            None => Ok(None),
+            Some(other) => Err(self.error(format!("`{field}` holds {other:?}, not a text"))),
+        }
     }
 
     /// A flag (unwritten: false).

@@ -4,7 +4,6 @@
 //! rule. Lengths mm, moduli MPa, forces N.
 
 use super::{HipMeshPayload, hip_of, load_force, rebuild_geometry};
-use crate::geometry::hip;
 use crate::measure::contact::ContactFace;
 use crate::measure::{Metrics, Stage};
 use crate::specimen::fail;
@@ -35,7 +34,16 @@ pub struct DeaSettings {
 
 /// The DEA solve recipe of a hip case, or why it cannot be solved.
 pub fn hip_solve_recipe(case: &Case) -> Result<HipSolveRecipe, String> {
-    let law = &hip_of(case)?.cartilage;
+    dea_recipe(case, &hip_of(case)?.cartilage, load_force(case)?)
+}
+
+/// The DEA solve recipe of a case with this cartilage law and joint force
+/// (N): the springs' constrained modulus and the study's tolerance.
+pub fn dea_recipe(
+    case: &Case,
+    law: &MaterialLaw,
+    force: [f64; 3],
+) -> Result<HipSolveRecipe, String> {
     let modulus = match *law {
         MaterialLaw::NeoHookean { g, k } | MaterialLaw::NeoHookeanIncompressible { g, k } => {
             crate::dea::constrained_modulus(k, g)
@@ -48,11 +56,12 @@ pub fn hip_solve_recipe(case: &Case) -> Result<HipSolveRecipe, String> {
             modulus,
             tolerance: case.inputs.solver.tolerance.max(1e-12),
         },
-        force: load_force(case)?,
+        force,
     })
 }
 
-/// The femoral articular surface as a DEA indenter (rigid femur).
+/// The femoral articular surface as a DEA indenter (rigid femur); a ray
+/// that misses it (NaN radius) is no contact.
 struct FemoralHead<'g> {
     surface: &'g crate::geometry::surface::Surface,
 }
@@ -68,7 +77,27 @@ impl crate::dea::Indenter for FemoralHead<'_> {
 /// DEA springs on the acetabular articular faces of a hip mesh.
 pub fn hip_facets(up: &HipMeshPayload, modulus: f64) -> Result<Vec<crate::dea::Facet>, StageError> {
     let g = rebuild_geometry(&up.geometry).map_err(|e| fail(Stage::Solve, e.message))?;
-    let hex = &up.mesh;
+    acetabular_facets(&up.mesh, modulus, &|u| {
+        let ha = g.acetabular_bone.radius(u) - g.acetabular_articular.radius(u);
+        let hf = if g.femoral_cap.contains(u) {
+            g.femoral_articular.radius(u) - g.femoral_bone.radius(u)
+        } else {
+            0.0
+        };
+        (ha, hf)
+    })
+}
+
+/// DEA springs on the acetabular articular faces of a hip mesh, each of
+/// stiffness `modulus / h`, h the sum of the positive acetabular and
+/// femoral cartilage thicknesses `thickness(u)` gives along the facet's
+/// direction `u` from the joint centre (mm; facets without cartilage are
+/// left out).
+pub fn acetabular_facets(
+    hex: &crate::mesh::HexMesh,
+    modulus: f64,
+    thickness: &dyn Fn([f64; 3]) -> (f64, f64),
+) -> Result<Vec<crate::dea::Facet>, StageError> {
     let faces = hex
         .face_sets
         .get("acetabular_articular")
@@ -97,12 +126,8 @@ pub fn hip_facets(up: &HipMeshPayload, modulus: f64) -> Result<Vec<crate::dea::F
         let n = n.map(|x| x / len);
         let r = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
         let u = c.map(|x| x / r);
-        let ha = g.acetabular_bone.radius(u) - g.acetabular_articular.radius(u);
-        let hf = if g.femoral_cap.contains(u) {
-            g.femoral_articular.radius(u) - g.femoral_bone.radius(u)
-        } else {
-            0.0
-        };
+        let (ha, hf) = thickness(u);
+        // NaN (a ray off a sheet) counts as no cartilage
         let h = ha.max(0.0) + hf.max(0.0);
         if !(h > 0.0 && area > 0.0) {
             continue;
@@ -148,7 +173,7 @@ impl crate::dea::Indenter for SeatedHead<'_> {
 fn seat_femoral_head<'g>(
     head: FemoralHead<'g>,
     facets: &[crate::dea::Facet],
-    g: &hip::HipGeometry,
+    femoral_cartilage: &dyn Fn([f64; 3]) -> bool,
 ) -> (SeatedHead<'g>, [f64; 3], f64) {
     use crate::dea::Indenter;
     let opposite: Vec<bool> = facets
@@ -157,7 +182,7 @@ fn seat_femoral_head<'g>(
             let r =
                 (f.centre[0] * f.centre[0] + f.centre[1] * f.centre[1] + f.centre[2] * f.centre[2])
                     .sqrt();
-            r > 0.0 && g.femoral_cap.contains(f.centre.map(|x| x / r))
+            r > 0.0 && femoral_cartilage(f.centre.map(|x| x / r))
         })
         .collect();
     let mut t = nalgebra::Vector3::<f64>::zeros();
@@ -204,11 +229,29 @@ fn seat_femoral_head<'g>(
 pub fn compute_hip_dea(up: &HipMeshPayload, r: &HipSolveRecipe) -> Result<Product, StageError> {
     let facets = hip_facets(up, r.dea.modulus)?;
     let g = rebuild_geometry(&up.geometry).map_err(|e| fail(Stage::Solve, e.message))?;
+    solve_dea(
+        &facets,
+        &g.femoral_articular,
+        &|u| g.femoral_cap.contains(u),
+        r,
+    )
+}
+
+/// The DEA solve of a hip on its acetabular `facets`, the rigid femoral
+/// head's articular surface `femoral_articular` positioned by the FE
+/// solve's seating rule over the facets whose direction has femoral
+/// cartilage (`femoral_cartilage`).
+pub fn solve_dea(
+    facets: &[crate::dea::Facet],
+    femoral_articular: &crate::geometry::surface::Surface,
+    femoral_cartilage: &dyn Fn([f64; 3]) -> bool,
+    r: &HipSolveRecipe,
+) -> Result<Product, StageError> {
     let head = FemoralHead {
-        surface: &g.femoral_articular,
+        surface: femoral_articular,
     };
-    let (seated, seat, overlap) = seat_femoral_head(head, &facets, &g);
-    let sol = crate::dea::solve(&facets, &seated, r.force, r.dea.tolerance)
+    let (seated, seat, overlap) = seat_femoral_head(head, facets, femoral_cartilage);
+    let sol = crate::dea::solve(facets, &seated, r.force, r.dea.tolerance)
         .map_err(|e| fail(Stage::Solve, e))?;
     // the raw contact field the measure stage reads, per facet
     let contact_faces: Vec<ContactFace> = facets

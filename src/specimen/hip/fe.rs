@@ -64,7 +64,27 @@ pub const HIP_STALL_WINDOW: usize = 5;
 /// The FE recipe of a hip case.
 pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
     let h = super::hip_of(case)?;
-    let mut bone = h.bone.clone();
+    fe_recipe(
+        case,
+        &h.cartilage,
+        &h.bone,
+        h.bone_support,
+        super::load_force(case)?,
+    )
+}
+
+/// The hip FE recipe of a case with these materials, bone support and
+/// joint force (N): the Newton and contact settings every hip solve uses
+/// (the synthetic hip's and the surface hip's). Model 2 makes the bone
+/// rigid.
+pub fn fe_recipe(
+    case: &Case,
+    cartilage: &MaterialLaw,
+    bone: &MaterialLaw,
+    bone_support: BoneSupport,
+    force: [f64; 3],
+) -> Result<HipFeRecipe, String> {
+    let mut bone = bone.clone();
     if let typed::Variant::Hip {
         model: Variant::RigidBone,
         ..
@@ -94,10 +114,10 @@ pub fn hip_fe_recipe(case: &Case) -> Result<HipFeRecipe, String> {
         hip_fe: HipFeSettings {
             gap_tolerance: case.inputs.solver.gap_tolerance,
         },
-        cartilage: h.cartilage.clone(),
+        cartilage: cartilage.clone(),
         bone,
-        bone_support: h.bone_support,
-        force: super::load_force(case)?,
+        bone_support,
+        force,
         settings,
     })
 }
