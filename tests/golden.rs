@@ -205,3 +205,12 @@ fn anderson2010_hip_dea_golden() {
 fn block_compression_golden() {
     check_golden("studies/block_compression.study", None);
 }
+
+/// The real hip (LibHip m4 left, `surface_hip`): all 18 cases, DEA solved
+/// on the coarse mesh — its fits, thickness, mesh statistics and contact
+/// metrics. The FE solve of the real hip is `tests/surface_hip.rs`'s one
+/// case (all 18 take minutes). About 25 s on a shared 2-core machine.
+#[test]
+fn anderson2010_hip_real_dea_golden() {
+    check_golden("studies/anderson2010_hip_real_dea.study", None);
+}
