@@ -452,12 +452,14 @@ fn slurm_executor(
             .map(Option::unwrap_or_default)
             .map_err(err)
     };
+    // the command line overrides the study's `executor` block
+    let study = &s.executor;
     let settings = SlurmSettings {
-        partition: ex.partition.clone(),
-        account: ex.account.clone(),
-        time: per_stage("time", &ex.time)?,
-        mem: per_stage("mem", &ex.mem)?,
-        extra: ex.sbatch.clone(),
+        partition: ex.partition.clone().or_else(|| study.partition.clone()),
+        account: ex.account.clone().or_else(|| study.account.clone()),
+        time: per_stage("time", &ex.time.clone().or_else(|| study.time.clone()))?,
+        mem: per_stage("mem", &ex.mem.clone().or_else(|| study.mem.clone()))?,
+        extra: study.sbatch.iter().chain(&ex.sbatch).cloned().collect(),
     };
     let work = SlurmWork::new(file, opts).map_err(err)?;
     let slurm = Slurm::submit_missing(s, &StandardPipeline, opts, &work, &settings).map_err(err)?;

@@ -139,6 +139,7 @@ load strain10 = compression { strain = 10 % }
 mesh { element_size = 0.25 mm, cartilage_layers = 10, bone_layers = 4 }
 solver { method = fe, load_steps = 8 }
 output reaction_force, newton_iterations
+executor { time = "solve=30:00", sbatch = "--comment=from-the-study" }
 "#;
 
 /// The pid of the running `arthro slurm-task` of line `index` of the solve
@@ -216,6 +217,14 @@ fn killed_and_cancelled_solves_are_resubmitted_alone() {
         var("SLURM_ARRAY_JOB_ID"),
         var("SLURM_ARRAY_TASK_ID")
     );
+    // the study's executor block reached sbatch
+    let shown = Command::new("scontrol")
+        .args(["-o", "show", "job", &job])
+        .output()
+        .unwrap();
+    let shown = String::from_utf8_lossy(&shown.stdout).into_owned();
+    assert!(shown.contains(" TimeLimit=00:30:00 "), "{shown}");
+    assert!(shown.contains(" Comment=from-the-study "), "{shown}");
     assert!(
         Command::new("kill")
             .args(["-9", &killed.to_string()])
@@ -254,4 +263,30 @@ fn killed_and_cancelled_solves_are_resubmitted_alone() {
     assert!(err.contains("slurm: 2 stages in 1 job arrays"), "{err}");
     assert!(rerun.contains("stages: 2 computed, 2 hit"), "{rerun}");
     assert_eq!(entries(&cache), ["geometry", "mesh", "solve", "solve"]);
+}
+
+/// Slurm options are refused without `--executor slurm`, and a per-stage
+/// setting naming no stage is refused before anything is submitted (no
+/// Slurm needed).
+#[test]
+fn slurm_options_are_checked_before_submitting() {
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/block_compression.study");
+    let study = study.to_str().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let (ok, _, err) = arthro(dir.path(), &["run", "--partition", "compute", study]);
+    assert!(!ok);
+    assert_eq!(
+        err.trim(),
+        "error: --partition is a Slurm option; add --executor slurm"
+    );
+    let (ok, _, err) = arthro(
+        dir.path(),
+        &["run", "--executor", "slurm", "--mem", "4G,slove=8G", study],
+    );
+    assert!(!ok);
+    assert_eq!(
+        err.trim(),
+        "error: bad --mem `4G,slove=8G`: `slove` is not a stage (geometry, mesh, solve); give `VALUE` or `STAGE=VALUE,...`"
+    );
+    assert!(!dir.path().join(".arthro/cache/.slurm").exists());
 }

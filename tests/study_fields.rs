@@ -193,7 +193,10 @@ fn planned(study: &arthro::study::Study) -> String {
 fn every_schema_field_reaches_a_stage() {
     let mut checked = 0;
     let mut unread = Vec::new();
-    for b in BLOCKS.iter().filter(|b| b.keyword != "study") {
+    for b in BLOCKS
+        .iter()
+        .filter(|b| b.keyword != "study" && b.keyword != "executor")
+    {
         for k in b.kinds {
             for f in k.fields {
                 let source = study_for(b.keyword, k.name);
@@ -221,7 +224,7 @@ fn every_schema_field_reaches_a_stage() {
     // the schema's field rows, counted independently of the loop above
     let rows: usize = BLOCKS
         .iter()
-        .filter(|b| b.keyword != "study")
+        .filter(|b| b.keyword != "study" && b.keyword != "executor")
         .flat_map(|b| b.kinds)
         .map(|k| k.fields.len())
         .sum();
@@ -248,4 +251,43 @@ fn metadata_fields_reach_the_study() {
     let study = arthro::study::schema::block("study").unwrap();
     let names: Vec<&str> = study.kinds[0].fields.iter().map(|f| f.name).collect();
     assert_eq!(names, ["title", "reference", "doi", "notes"]);
+}
+
+/// The `executor` block's fields are the study's Slurm settings (they
+/// reach no stage: how a stage is scheduled never changes its result);
+/// `time` and `mem` name only stages that run as jobs.
+#[test]
+fn executor_fields_reach_the_study() {
+    let s = |fields: &str| {
+        arthro::study::check_source(&format!(
+            "study s {{ }}\nmaterial c = elastic {{ E = 1 MPa, nu = 0.3 }}\n\
+             specimen x = layered_block {{ cartilage = c, bone = c }}\n\
+             variant v = unconfined\nload l = compression {{ strain = 10 % }}\n\
+             executor {{ {fields} }}\n"
+        ))
+    };
+    let e = s(
+        "partition = \"compute\", account = \"lab42\", time = \"1:00:00,solve=4:00:00\", \
+               mem = \"solve=8G\", sbatch = \"--qos=normal  --exclusive\"",
+    )
+    .unwrap()
+    .executor;
+    assert_eq!(e.partition.as_deref(), Some("compute"));
+    assert_eq!(e.account.as_deref(), Some("lab42"));
+    assert_eq!(e.time.as_deref(), Some("1:00:00,solve=4:00:00"));
+    assert_eq!(e.mem.as_deref(), Some("solve=8G"));
+    assert_eq!(e.sbatch, ["--qos=normal", "--exclusive"]);
+    let executor = arthro::study::schema::block("executor").unwrap();
+    let names: Vec<&str> = executor.kinds[0].fields.iter().map(|f| f.name).collect();
+    assert_eq!(names, ["partition", "account", "time", "mem", "sbatch"]);
+    let errors = s("time = \"solves=1:00:00\", mem = \"measure=1G\"").unwrap_err();
+    let texts: Vec<&str> = errors.iter().map(|d| d.message.as_str()).collect();
+    assert_eq!(
+        texts,
+        [
+            "`solves` in `time` is not a stage that runs as a job",
+            "`measure` in `mem` is not a stage that runs as a job"
+        ]
+    );
+    assert_eq!(errors[0].hint.as_deref(), Some("did you mean `solve`?"));
 }

@@ -162,6 +162,10 @@ impl Checker {
         let solver = take(&mut by_keyword, "solver")
             .pop()
             .unwrap_or_else(|| self.defaults("solver"));
+        let executor = take(&mut by_keyword, "executor")
+            .pop()
+            .map(|e| self.executor(&e))
+            .unwrap_or_default();
 
         let (name, meta) = match &study_block {
             Some((e, _)) => {
@@ -442,7 +446,44 @@ impl Checker {
             claims: checked_claims,
             calibrations: checked_calibrations,
             candidates: checked_candidates,
+            executor,
         })
+    }
+
+    /// The `executor` block's settings; `time` and `mem` name only stages
+    /// that run as jobs.
+    fn executor(&mut self, e: &Entity) -> ExecutorSettings {
+        const STAGES: [&str; 3] = ["geometry", "mesh", "solve"];
+        for field in ["time", "mem"] {
+            let Some(spec) = e.text(field) else { continue };
+            for part in spec.split(',') {
+                let Some((stage, _)) = part.split_once('=') else {
+                    continue;
+                };
+                let stage = stage.trim();
+                if !STAGES.contains(&stage) {
+                    let span = e.spans.get(field).copied().unwrap_or(e.span);
+                    self.err(
+                        Diagnostic::new(
+                            format!("`{stage}` in `{field}` is not a stage that runs as a job"),
+                            span,
+                        )
+                        .expected("`VALUE` for every stage, or `STAGE=VALUE` pairs of geometry, mesh, solve")
+                        .maybe_hint(did_you_mean(stage, STAGES)),
+                    );
+                }
+            }
+        }
+        ExecutorSettings {
+            partition: e.text("partition").map(String::from),
+            account: e.text("account").map(String::from),
+            time: e.text("time").map(String::from),
+            mem: e.text("mem").map(String::from),
+            sbatch: e
+                .text("sbatch")
+                .map(|s| s.split_whitespace().map(String::from).collect())
+                .unwrap_or_default(),
+        }
     }
 
     /// An unwritten singleton block with all defaults.

@@ -91,6 +91,23 @@ pub struct Meta {
     pub notes: Option<String>,
 }
 
+/// The `executor` block: how `arthro run --executor slurm` submits the
+/// study's jobs. Command-line options override each field; nothing here is
+/// part of a stage's key.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ExecutorSettings {
+    /// Slurm partition.
+    pub partition: Option<String>,
+    /// Slurm account.
+    pub account: Option<String>,
+    /// Time limit: `VALUE` or `STAGE=VALUE,...` (stages checked).
+    pub time: Option<String>,
+    /// Memory per job, the same way.
+    pub mem: Option<String>,
+    /// Further `sbatch` arguments, split at white space.
+    pub sbatch: Vec<String>,
+}
+
 /// A checked study.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Study {
@@ -120,6 +137,8 @@ pub struct Study {
     pub calibrations: Vec<Calibration>,
     /// Effects the gap diagnosis tries besides its library, in source order.
     pub candidates: Vec<CandidateEffect>,
+    /// Cluster settings (`executor` block).
+    pub executor: ExecutorSettings,
 }
 
 impl Study {

@@ -617,6 +617,22 @@ pub const BLOCKS: &[BlockSpec] = &[
             ],
         }],
     },
+    BlockSpec {
+        keyword: "executor",
+        named: false,
+        repeated: false,
+        kinds: &[KindSpec {
+            name: "executor",
+            doc: "Slurm settings for `arthro run --executor slurm` (command-line options override them; never part of a key)",
+            fields: &[
+                opt("partition", Text),
+                opt("account", Text),
+                opt("time", Text),
+                opt("mem", Text),
+                opt("sbatch", Text),
+            ],
+        }],
+    },
 ];
 
 /// The spec of a block keyword.
