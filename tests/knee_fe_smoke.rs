@@ -23,7 +23,8 @@
 //! `KNEE_FLEXION=10|30`, `KNEE_HOLES=defect|graft|pin` (the paper holes
 //! loaded at that flexion: defect 4, graft 5, pin 6, medial),
 //! `KNEE_BONE=rigid`, solver overrides `KNEE_TOL`, `KNEE_STEP`, `KNEE_MAXIT`,
-//! `KNEE_KRYLOV` (GMRES iterations), `KNEE_GAP` (gap tolerance, mm):
+//! `KNEE_KRYLOV` (GMRES iterations), `KNEE_GAP` (gap tolerance, mm),
+//! `KNEE_MIDTOL`, `KNEE_PROJECTED=1`, `KNEE_APPROACH` (first depth, mm):
 //! `KNEE_FLEXION=30 cargo test --release --test knee_fe_smoke -- --ignored --nocapture`.
 
 use arthro::geometry::knee::paper_holes;
@@ -167,6 +168,19 @@ fn knee_case_from_env() {
     }
     if let Ok(v) = std::env::var("KNEE_KRYLOV") {
         r.settings.krylov_iterations = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("KNEE_MIDTOL") {
+        r.settings.intermediate_tolerance = Some(v.parse().unwrap());
+    }
+    if let Ok(v) = std::env::var("KNEE_PROJECTED") {
+        r.settings.projected_newton = v == "1";
+    }
+    if let Ok(v) = std::env::var("KNEE_APPROACH") {
+        r.settings.approach = Some(arthro::fe::Approach {
+            body: 0,
+            first_depth: v.parse().unwrap(),
+            until: 1.0,
+        });
     }
     if std::env::var("KNEE_BONE").as_deref() == Ok("rigid") {
         r.bone = KneeBone::Rigid;

@@ -102,6 +102,7 @@
 
 pub mod export;
 pub mod force_control;
+pub mod indentation;
 mod multipliers;
 pub mod search;
 pub mod sphere;
@@ -221,6 +222,29 @@ pub struct ContactParameters {
     /// Krylov correction with the exact Jacobian restores Newton's rate.
     #[serde(default)]
     pub convex_tangent: bool,
+    /// Which area the penalty traction ε·g acts on ([`PenaltyArea`]); the
+    /// rigid sphere only (node-to-segment pairs act on the reference area).
+    #[serde(default)]
+    pub penalty_area: PenaltyArea,
+}
+
+/// The area the penalty traction p = ⟨λ − ε g⟩ is applied over.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+pub enum PenaltyArea {
+    /// The slave node's tributary area in the reference configuration:
+    /// p is a nominal (first Piola) traction; the contact term is the
+    /// gradient of an energy, so its tangent is symmetric.
+    #[default]
+    Reference,
+    /// The current tributary area, as CalculiX and FEBio apply it: p is a
+    /// true (Cauchy) traction. The force p a(x) n is not the gradient of an
+    /// energy; arthro keeps a symmetric tangent by lagging a: it is taken
+    /// from the last converged state and, at λ = 1, updated and
+    /// re-equilibrated until it changes by less than 1e-10 relative, so the
+    /// final state satisfies p = ε g per current area. Under a sphere the
+    /// layer's top stretches 1.4–1.6×, so at the same ε the current-area
+    /// penalty penetrates about 1.5× less than the nominal one.
+    Current,
 }
 
 fn check_pos(name: &str, v: f64) -> Result<f64, ContactError> {
@@ -739,6 +763,8 @@ impl NodeToSegment {
             .map(|(pi, pass)| {
                 let xq = pass.master.quad_positions(x);
                 let grid = BucketGrid::build(&xq, self.search_radius);
+                let spheres =
+                    search::bounding_spheres(&xq, &pass.master.boundary_edge, self.edge_taper);
                 let normals = pass.slave.nodal_geometry(x).normals;
                 let offsets = self.offsets.as_ref().map(|o| &o[pi]);
                 pass.slave
@@ -747,8 +773,15 @@ impl NodeToSegment {
                     .zip(normals.par_iter())
                     .enumerate()
                     .map(|(k, (&s, ns))| {
-                        let mut hit =
-                            closest_master(&pass.master, &xq, &grid, &x[s], ns, self.edge_taper);
+                        let mut hit = closest_master(
+                            &pass.master,
+                            &xq,
+                            &grid,
+                            &spheres,
+                            &x[s],
+                            ns,
+                            self.edge_taper,
+                        );
                         if let Some(h) = hit.as_mut() {
                             if let Some(nn) = &mn[pi] {
                                 let ql = pass.master.quad_local[h.quad];
@@ -868,6 +901,7 @@ impl NodeToSegment {
     /// Force vector (residual sign: slave first, then the four master
     /// corners) of one slave node paired with one master quad, with the
     /// projection and the normal recomputed from the five positions `xl`.
+    #[allow(clippy::too_many_arguments)]
     fn node_force(
         &self,
         xl: &[Vec3; 5],
@@ -876,9 +910,11 @@ impl NodeToSegment {
         lam: f64,
         offset: f64,
         area: f64,
+        start: [f64; 2],
     ) -> [f64; 15] {
         let quad = [xl[1], xl[2], xl[3], xl[4]];
-        let (pr, weight) = search::project_tapered(&quad, &xl[0], boundary, self.edge_taper);
+        let (pr, weight) =
+            search::project_tapered_from(&quad, &xl[0], boundary, self.edge_taper, start);
         let (n, g) = match corner {
             Some(c) => smoothed_pairing(&pr, &xl[0], c),
             None if pr.inside => (pr.face_normal, (xl[0] - pr.point).dot(&pr.face_normal)),
@@ -968,6 +1004,7 @@ impl NodeToSegment {
     /// radius; the force is smooth while the node stays on its face).
     /// Master nodal normals are held fixed (their change with the
     /// neighbouring faces is second order).
+    #[allow(clippy::too_many_arguments)]
     fn node_tangent(
         &self,
         mut xl: [Vec3; 5],
@@ -976,6 +1013,7 @@ impl NodeToSegment {
         lam: f64,
         offset: f64,
         area: f64,
+        start: [f64; 2],
     ) -> [[f64; 15]; 15] {
         let h = 1e-7 * self.search_radius.max(1e-12);
         let mut jac = [[0.0f64; 15]; 15];
@@ -983,9 +1021,9 @@ impl NodeToSegment {
             let (nd, cc) = (col / 3, col % 3);
             let x0 = xl[nd][cc];
             xl[nd][cc] = x0 + h;
-            let rp = self.node_force(&xl, corner, boundary, lam, offset, area);
+            let rp = self.node_force(&xl, corner, boundary, lam, offset, area, start);
             xl[nd][cc] = x0 - h;
-            let rm = self.node_force(&xl, corner, boundary, lam, offset, area);
+            let rm = self.node_force(&xl, corner, boundary, lam, offset, area, start);
             xl[nd][cc] = x0;
             for (row, jr) in jac.iter_mut().enumerate() {
                 jr[col] = (rp[row] - rm[row]) / (2.0 * h);
@@ -1115,6 +1153,7 @@ impl Contribution for NodeToSegment {
                             mult[pi][k],
                             off,
                             a,
+                            h.projection.xi,
                         );
                         for r in 0..m {
                             for c in 0..m {

@@ -66,8 +66,15 @@ fn finish(x: &[Vec3; 4], p: &Vec3, xi: f64, eta: f64, inside: bool) -> QuadProje
 /// Stationary point (ξ, η) of ½|x(ξ,η) − p|² on the bilinear surface of
 /// the quad extended beyond its edges (|ξ|, |η| ≤ 3), if Newton converges.
 fn minimise(x: &[Vec3; 4], p: &Vec3) -> Option<(f64, f64)> {
+    minimise_from(x, p, [0.0, 0.0])
+}
+
+/// [`minimise`] started from `start` instead of the centre: a point moved
+/// by a small perturbation (the node tangent's difference quotients) is
+/// found again in one or two Newton iterations.
+fn minimise_from(x: &[Vec3; 4], p: &Vec3, start: [f64; 2]) -> Option<(f64, f64)> {
     let twist = 0.25 * (x[0] - x[1] + x[2] - x[3]);
-    let (mut xi, mut eta) = (0.0f64, 0.0f64);
+    let (mut xi, mut eta) = (start[0], start[1]);
     let mut converged = false;
     for _ in 0..30 {
         let (_, pt, tx, te) = eval(x, xi, eta);
@@ -102,7 +109,12 @@ const INSIDE_TOL: f64 = 1e-3;
 
 /// Closest point of `p` on the bilinear quad with corners `x`.
 pub fn project_on_quad(x: &[Vec3; 4], p: &Vec3) -> QuadProjection {
-    if let Some((xi, eta)) = minimise(x, p)
+    project_on_quad_from(x, p, [0.0, 0.0])
+}
+
+/// [`project_on_quad`] with the minimisation started at `start`.
+pub fn project_on_quad_from(x: &[Vec3; 4], p: &Vec3, start: [f64; 2]) -> QuadProjection {
+    if let Some((xi, eta)) = minimise_from(x, p, start)
         && xi.abs() <= 1.0 + INSIDE_TOL
         && eta.abs() <= 1.0 + INSIDE_TOL
     {
@@ -182,10 +194,21 @@ pub fn project_past_boundary(
     boundary: &[bool; 4],
     taper: f64,
 ) -> Option<(QuadProjection, f64)> {
+    project_past_boundary_from(x, p, boundary, taper, [0.0, 0.0])
+}
+
+/// [`project_past_boundary`] with the minimisation started at `start`.
+fn project_past_boundary_from(
+    x: &[Vec3; 4],
+    p: &Vec3,
+    boundary: &[bool; 4],
+    taper: f64,
+    start: [f64; 2],
+) -> Option<(QuadProjection, f64)> {
     if taper <= 0.0 || !boundary.iter().any(|b| *b) {
         return None;
     }
-    let (xi, eta) = minimise(x, p)?;
+    let (xi, eta) = minimise_from(x, p, start)?;
     let ex = edge_excess(xi, eta);
     let mut past = false;
     for e in 0..4 {
@@ -253,10 +276,53 @@ pub fn project_tapered(
     boundary: &[bool; 4],
     taper: f64,
 ) -> (QuadProjection, f64) {
-    match project_past_boundary(x, p, boundary, taper) {
+    project_tapered_from(x, p, boundary, taper, [0.0, 0.0])
+}
+
+/// [`project_tapered`] with the closest-point minimisation started at
+/// `start` (the same stationary point is found; fewer iterations when
+/// `start` is near it).
+pub fn project_tapered_from(
+    x: &[Vec3; 4],
+    p: &Vec3,
+    boundary: &[bool; 4],
+    taper: f64,
+    start: [f64; 2],
+) -> (QuadProjection, f64) {
+    match project_past_boundary_from(x, p, boundary, taper, start) {
         Some(hit) => hit,
-        None => (project_on_quad(x, p), 1.0),
+        None => (project_on_quad_from(x, p, start), 1.0),
     }
+}
+
+/// A sphere (centre, radius) holding each quad at `xq`, and for a quad
+/// with a boundary edge (`boundary`) its bilinear extension by `taper` in
+/// natural coordinates (the band [`project_past_boundary`] pairs with): a
+/// bilinear patch lies in the convex hull of its corners, so no point of it
+/// is farther from the centre than the farthest corner.
+pub fn bounding_spheres(xq: &[[Vec3; 4]], boundary: &[[bool; 4]], taper: f64) -> Vec<(Vec3, f64)> {
+    xq.iter()
+        .zip(boundary)
+        .map(|(x, b)| {
+            let c = 0.25 * (x[0] + x[1] + x[2] + x[3]);
+            let t = if taper > 0.0 && b.iter().any(|&e| e) {
+                1.0 + taper
+            } else {
+                1.0
+            };
+            let corners = [[-t, -t], [t, -t], [t, t], [-t, t]];
+            let r = corners
+                .iter()
+                .map(|&[xi, eta]| {
+                    let (n, _, _) = quad4_shape(xi, eta);
+                    let q = n[0] * x[0] + n[1] * x[1] + n[2] * x[2] + n[3] * x[3];
+                    (q - c).norm()
+                })
+                .fold(0.0f64, f64::max);
+            // round-off margin
+            (c, r * (1.0 + 1e-12) + 1e-300)
+        })
+        .collect()
 }
 
 /// Uniform bucket grid over padded quad bounding boxes.
@@ -411,23 +477,42 @@ pub fn closest_master(
     master: &Surface,
     xq: &[[Vec3; 4]],
     grid: &BucketGrid,
+    spheres: &[(Vec3, f64)],
     p: &Vec3,
     slave_normal: &Vec3,
     taper: f64,
 ) -> Option<MasterHit> {
+    // Candidates in order of the lower bound |p − c| − r of their distance
+    // (c, r: a sphere holding the quad and its band): once an inside
+    // projection is closer than the next bound, no later candidate can win.
+    // Ties are broken by quad index whatever the order, so the pairing is
+    // that of the plain scan in index order.
+    let mut order: Vec<(f64, u32)> = grid
+        .candidates(p)
+        .iter()
+        .map(|&q| {
+            let (c, r) = spheres[q as usize];
+            ((p - c).norm() - r, q)
+        })
+        .collect();
+    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let better = |d: f64, q: usize, bd: f64, bq: usize| d < bd || (d == bd && q < bq);
     let mut best_in: Option<(usize, QuadProjection, f64)> = None;
     let mut best_out: Option<(usize, QuadProjection)> = None;
-    for &q in grid.candidates(p) {
+    for &(bound, q) in &order {
+        if best_in.is_some_and(|(_, b, _)| bound > b.distance) {
+            break;
+        }
         let q = q as usize;
         let (pr, w) = project_tapered(&xq[q], p, &master.boundary_edge[q], taper);
         if pr.face_normal.dot(slave_normal) >= -0.1 {
             continue;
         }
         if pr.inside {
-            if best_in.is_none_or(|(_, b, _)| pr.distance < b.distance) {
+            if best_in.is_none_or(|(bq, b, _)| better(pr.distance, q, b.distance, bq)) {
                 best_in = Some((q, pr, w));
             }
-        } else if best_out.is_none_or(|(_, b)| pr.distance < b.distance) {
+        } else if best_out.is_none_or(|(bq, b)| better(pr.distance, q, b.distance, bq)) {
             best_out = Some((q, pr));
         }
     }

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use super::surface::{HexFace, Surface, Vec3, current_positions};
 use super::{
-    Augmentation, ContactError, ContactParameters, ContactResult, SlaveNodeResult,
+    Augmentation, ContactError, ContactParameters, ContactResult, PenaltyArea, SlaveNodeResult,
     check_augmentation, resolve_penalty,
 };
 use crate::fe::{Contribution, FeError, LocalBlock, Model, StateView};
@@ -38,7 +38,19 @@ pub struct RigidSphere {
     offset: [f64; 3],
     n_nodes: usize,
     multipliers: Mutex<super::Multipliers<Vec<f64>>>,
+    penalty_area: PenaltyArea,
+    /// Areas the traction acts on (the reference ones, or the lagged
+    /// current ones of [`PenaltyArea::Current`]) and those of the last
+    /// accepted equilibrium.
+    applied_areas: Mutex<(Vec<f64>, Vec<f64>)>,
+    area_updates: Mutex<usize>,
 }
+
+/// Relative change of every lagged current area below which
+/// [`PenaltyArea::Current`] ends its updates at λ = 1.
+const AREA_TOLERANCE: f64 = 1e-10;
+/// Upper bound on those updates.
+const MAX_AREA_UPDATES: usize = 50;
 
 #[derive(Debug, Clone, Copy)]
 struct Pair {
@@ -112,7 +124,6 @@ impl RigidSphere {
         let n = slave.nodes.len();
         Ok(Self {
             slave,
-            areas,
             center: center_node,
             radius,
             penalty,
@@ -122,6 +133,10 @@ impl RigidSphere {
             offset: [0.0; 3],
             n_nodes: model.nodes.len(),
             multipliers: Mutex::new(super::Multipliers::new(vec![0.0; n])),
+            penalty_area: params.penalty_area,
+            applied_areas: Mutex::new((areas.clone(), areas.clone())),
+            area_updates: Mutex::new(0),
+            areas,
         })
     }
 
@@ -139,6 +154,12 @@ impl RigidSphere {
     /// Constant translation added to the centre (pre-contact closure).
     pub fn offset(&self) -> [f64; 3] {
         self.offset
+    }
+
+    /// Re-equilibrations at λ = 1 that updated the lagged current areas
+    /// ([`PenaltyArea::Current`]).
+    pub fn area_updates(&self) -> usize {
+        self.area_updates.lock().map_or(0, |g| *g)
     }
 
     /// Number of augmented-Lagrangian updates performed at λ = 1.
@@ -269,17 +290,29 @@ impl RigidSphere {
         let mut total = Vec3::zeros();
         let (mut area, mut area0, mut pmax, mut pen) = (0.0, 0.0, 0.0f64, 0.0f64);
         let cur = self.slave.nodal_geometry(&x).areas;
+        let applied = self
+            .applied_areas
+            .lock()
+            .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?
+            .0
+            .clone();
         for (k, (&s, pr)) in self.slave.nodes.iter().zip(&pairs).enumerate() {
             let a = self.areas[k];
             let (gap, p, f) = match pr {
                 Some(pr) => {
                     let p = (mult[k] - self.penalty * pr.gap).max(0.0);
-                    (pr.gap, p, p * a * pr.normal)
+                    (pr.gap, p, p * applied[k] * pr.normal)
                 }
                 None => (f64::INFINITY, 0.0, Vec3::zeros()),
             };
             total += f;
-            let pc = if cur[k] > 0.0 { p * a / cur[k] } else { 0.0 };
+            let pc = if cur[k] > 0.0 {
+                p * applied[k] / cur[k]
+            } else {
+                0.0
+            };
+            // nominal: force over the reference area
+            let p = p * applied[k] / a;
             if p > 0.0 {
                 area += cur[k];
                 area0 += a;
@@ -331,6 +364,10 @@ impl Contribution for RigidSphere {
             .multipliers
             .lock()
             .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
+        let applied = self
+            .applied_areas
+            .lock()
+            .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
         let c = self.center;
         for (k, (&s, pr)) in self.slave.nodes.iter().zip(&pairs).enumerate() {
             let Some(pr) = pr else { continue };
@@ -341,7 +378,7 @@ impl Contribution for RigidSphere {
             // closed (g ≤ 0) counts as active for the tangent, so a node
             // exactly touching (after gap closure) already carries stiffness
             let active = p > 0.0 || pr.gap <= 0.0;
-            let a = self.areas[k];
+            let a = applied.0[k];
             let n = pr.normal;
             if p > 0.0 {
                 let f = p * a * n;
@@ -377,10 +414,11 @@ impl Contribution for RigidSphere {
     }
 
     fn step_converged(&self, state: &StateView<'_>) -> Result<bool, FeError> {
-        let Some(aug) = self.augmentation else {
-            return Ok(false);
-        };
         let x = self.positions(state.reference, state.displacements)?;
+        let areas_again = self.update_areas(&x, state.load_factor)?;
+        let Some(aug) = self.augmentation else {
+            return Ok(areas_again);
+        };
         let pairs = self.pairs(&x);
         let mut mult = self
             .multipliers
@@ -401,12 +439,56 @@ impl Contribution for RigidSphere {
                 None => 0.0,
             })
             .collect();
-        Ok(mult.accept(&aug, state.load_factor, pen, next))
+        Ok(mult.accept(&aug, state.load_factor, pen, next) || areas_again)
     }
 
     fn step_abandoned(&self) {
         if let Ok(mut m) = self.multipliers.lock() {
             m.step_abandoned();
         }
+        if let Ok(mut a) = self.applied_areas.lock() {
+            a.0 = a.1.clone();
+        }
+        if let Ok(mut n) = self.area_updates.lock() {
+            *n = 0;
+        }
+    }
+}
+
+impl RigidSphere {
+    /// [`PenaltyArea::Current`]: after a converged step at positions `x`
+    /// take the current tributary areas as the applied ones; at λ = 1 ask
+    /// for a re-equilibration while any of them changed by more than
+    /// [`AREA_TOLERANCE`] relative.
+    fn update_areas(&self, x: &[Vec3], load_factor: f64) -> Result<bool, FeError> {
+        if self.penalty_area == PenaltyArea::Reference {
+            return Ok(false);
+        }
+        let cur = self.slave.nodal_geometry(x).areas;
+        let mut applied = self
+            .applied_areas
+            .lock()
+            .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
+        let change = applied
+            .0
+            .iter()
+            .zip(&cur)
+            .map(|(a, c)| (c - a).abs() / a.abs().max(f64::MIN_POSITIVE))
+            .fold(0.0f64, f64::max);
+        let mut n = self
+            .area_updates
+            .lock()
+            .map_err(|_| FeError::LinearSolver("poisoned contact state".into()))?;
+        applied.1 = applied.0.clone();
+        if load_factor < 1.0 - 1e-12 {
+            applied.0 = cur;
+            return Ok(false);
+        }
+        if change <= AREA_TOLERANCE || *n >= MAX_AREA_UPDATES {
+            return Ok(false);
+        }
+        *n += 1;
+        applied.0 = cur;
+        Ok(true)
     }
 }
