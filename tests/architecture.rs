@@ -412,10 +412,9 @@ fn the_import_graph_has_no_cycles() {
 }
 
 /// Cycles with an owner working on them, each listed until it is removed
-/// (the test fails on any other cycle, and on a listed one that is gone):
-/// the Newton solver's indentation control and its step loop call each
-/// other's helpers (`fe/approach.rs` ↔ `fe/newton.rs`).
-const KNOWN_CYCLES: &[&[&str]] = &[&["src/fe/approach.rs", "src/fe/newton.rs"]];
+/// (the test fails on any other cycle, and on a listed one that is gone).
+/// None at present.
+const KNOWN_CYCLES: &[&[&str]] = &[];
 
 #[test]
 fn solvers_import_nothing_above_them() {

@@ -21,6 +21,7 @@ pub mod mesh;
 pub mod model;
 pub mod newton;
 pub mod rigid;
+pub mod solve;
 
 pub use assembly::{Contribution, LocalBlock, StateView};
 pub use linear::FactorKind;
@@ -29,7 +30,7 @@ pub use model::{
     ElementBlock, FacePressure, Formulation, Model, NodalForce, PrescribedDisplacement,
     PressureKind, RigidBody, RotationBc,
 };
-pub use newton::{solve, solve_with};
+pub use solve::{solve, solve_with};
 
 use serde::{Deserialize, Serialize};
 
