@@ -24,7 +24,7 @@
 //! loaded at that flexion: defect 4, graft 5, pin 6, medial),
 //! `KNEE_BONE=rigid`, solver overrides `KNEE_TOL`, `KNEE_STEP`, `KNEE_MAXIT`,
 //! `KNEE_KRYLOV` (GMRES iterations), `KNEE_GAP` (gap tolerance, mm),
-//! `KNEE_MIDTOL`, `KNEE_PROJECTED=1`, `KNEE_APPROACH` (first depth, mm):
+//! `KNEE_REUSE` (lagged factorisations), `KNEE_MIDTOL`, `KNEE_PROJECTED=1`, `KNEE_APPROACH` (first depth, mm):
 //! `KNEE_FLEXION=30 cargo test --release --test knee_fe_smoke -- --ignored --nocapture`.
 
 use arthro::geometry::knee::paper_holes;
@@ -168,6 +168,9 @@ fn knee_case_from_env() {
     }
     if let Ok(v) = std::env::var("KNEE_KRYLOV") {
         r.settings.krylov_iterations = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("KNEE_REUSE") {
+        r.settings.factor_reuse = v.parse().unwrap();
     }
     if let Ok(v) = std::env::var("KNEE_MIDTOL") {
         r.settings.intermediate_tolerance = Some(v.parse().unwrap());

@@ -57,6 +57,10 @@ pub struct SlaveNode {
 /// preconditioner (`SolverSettings::factor_reuse`).
 pub const HIP_FACTOR_REUSE: usize = 4;
 
+/// Relative residual tolerance of the hip's increments before λ = 1
+/// ([`crate::fe::SolverSettings::intermediate_tolerance`]).
+pub const HIP_INTERMEDIATE_TOLERANCE: f64 = 1e-4;
+
 /// Iterations over which a hip increment that is not converging is
 /// detected and cut back (`SolverSettings::stall_window`).
 pub const HIP_STALL_WINDOW: usize = 5;
@@ -110,6 +114,10 @@ pub fn fe_recipe(
     settings.descent_fallback = true;
     // a contact kink inside the step: keep the line minimum bracketed
     settings.bracketing_line_search = true;
+    // only the last increment's equilibrium is reported: the ones on the way
+    // need not be tight (SSM walking coarse: 20 Newton iterations and 6
+    // factorisations instead of 26 and 8, the same answer)
+    settings.intermediate_tolerance = Some(HIP_INTERMEDIATE_TOLERANCE);
     Ok(HipFeRecipe {
         hip_fe: HipFeSettings {
             gap_tolerance: case.inputs.solver.gap_tolerance,

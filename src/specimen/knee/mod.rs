@@ -226,6 +226,8 @@ pub fn knee_recipe(case: &Case) -> Result<KneeRecipe, String> {
     };
     let mut settings = newton_settings(case);
     settings.krylov_iterations = 10;
+    settings.factor_reuse = recipe::KNEE_FACTOR_REUSE;
+    settings.intermediate_tolerance = Some(recipe::KNEE_INTERMEDIATE_TOLERANCE);
     settings.displacement_tol = settings.residual_tol;
     settings.energy_tol = settings.residual_tol * settings.residual_tol;
     let recipe = KneeRecipe {

@@ -129,6 +129,8 @@ pub struct KneeRecipe {
 pub fn knee_solver_settings() -> SolverSettings {
     SolverSettings {
         krylov_iterations: 10,
+        factor_reuse: KNEE_FACTOR_REUSE,
+        intermediate_tolerance: Some(KNEE_INTERMEDIATE_TOLERANCE),
         initial_step: 0.0625,
         max_iterations: 40,
         residual_tol: 1e-6,
@@ -137,6 +139,17 @@ pub fn knee_solver_settings() -> SolverSettings {
         ..SolverSettings::default()
     }
 }
+
+/// Newton iterations a knee factorisation serves as GMRES preconditioner
+/// ([`SolverSettings::factor_reuse`]): the augmented-Lagrangian updates at
+/// λ = 1 re-equilibrate in 2–3 iterations each with an almost unchanged
+/// tangent, where a fresh factorisation costs 3–4 times the rest of the
+/// iteration.
+pub const KNEE_FACTOR_REUSE: usize = 4;
+
+/// Relative residual tolerance of the knee's increments before λ = 1
+/// ([`SolverSettings::intermediate_tolerance`]).
+pub const KNEE_INTERMEDIATE_TOLERANCE: f64 = 1e-4;
 
 impl Default for KneeRecipe {
     /// The intact default knee at 0° under 500 N, Day et al. (2024)
