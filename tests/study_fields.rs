@@ -250,7 +250,18 @@ fn metadata_fields_reach_the_study() {
     assert_eq!(s("notes = \"N\"").notes.as_deref(), Some("N"));
     let study = arthro::study::schema::block("study").unwrap();
     let names: Vec<&str> = study.kinds[0].fields.iter().map(|f| f.name).collect();
-    assert_eq!(names, ["title", "reference", "doi", "notes"]);
+    assert_eq!(names, ["title", "reference", "doi", "notes", "max_cases"]);
+    // max_cases caps the expansion at check time
+    let two = |limit: &str| {
+        arthro::study::check_source(&format!(
+            "study s {{ {limit} }}\nmaterial c = elastic {{ E = 1 MPa, nu = 0.3 }}\n\
+             specimen x = layered_block {{ cartilage = c, bone = c }}\n\
+             variant v = unconfined\nvariant w = confined\n\
+             load l = compression {{ strain = 10 % }}\n"
+        ))
+    };
+    assert!(two("max_cases = 2").is_ok());
+    assert!(two("max_cases = 1").is_err());
 }
 
 /// The `executor` block's fields are the study's Slurm settings (they
