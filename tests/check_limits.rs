@@ -1,7 +1,6 @@
 //! `check` refuses, before any case runs, what cannot mean anything or
 //! would exhaust the machine, with exactly one error per mistake: each
 //! case mutates one valid study and compares the exact text a user sees.
-//! (issue: limits and semantics at check time; messages.)
 
 use arthro::language::diagnostic::render_all;
 use arthro::study::check_source;

@@ -835,12 +835,12 @@ fn displacement_gap(
 ///      **every node's displacement within 2 % of the largest** (the
 ///      issue's). So the 12 % above is the start (gap offsets against a
 ///      thinned layer: 7.8 %), the normals and the multipliers, not the
-///      solver: docs item 17.
+///      solver (`docs/hip-fe-contact.md`).
 /// 2. *The study's incompressible cartilage*: arthro's mean-dilatation hex
 ///    against ccx's incompatible-mode C3D8I (ccx has no mean-dilatation or
 ///    hybrid hex8; its fully integrated C3D8 locks volumetrically here,
 ///    and arthro's own displacement hex reproduces ccx's C3D8 answer — see
-///    `docs/hip-fe-contact.md` item 12). Peak and area within 5 %;
+///    `docs/hip-fe-contact.md`). Peak and area within 5 %;
 ///    displacements are not compared (two different elements).
 ///
 /// Measured 2026-12-21 (ccx 2.20, 1 thread; the thinned deck): (1) arthro

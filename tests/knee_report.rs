@@ -2,9 +2,9 @@
 //! Foxglove grids) from the cache, end to end through the runner: the
 //! `day2024_knee` study is planned by the standard pipeline, but its knee
 //! solve stage is replaced by a synthetic one (Hertz-like patches on both
-//! plateaus of the case's knee, sensed by the case's default film), since
-//! the knee FE solve does not converge yet. One case (pin at 30°) fails,
-//! to show how unsolved cases appear.
+//! plateaus of the case's knee, sensed by the case's default film), so the
+//! outputs are checked in seconds, without FE solves. One case (pin at 30°)
+//! is made to fail, to show how unsolved cases appear.
 
 use arthro::measure::Stage;
 use arthro::measure::sensor::{self, Mask, PressureField};

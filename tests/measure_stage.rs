@@ -1,4 +1,4 @@
-//! Measuring is a stage of its own (issue 29, item 3): the solve stores its
+//! Measuring is a stage of its own: the solve stores its
 //! raw contact field, and the thresholds, areas and films are a separate
 //! cached stage keyed by its own parameters. Changing `pressure_threshold`
 //! recomputes only the measure stages; geometry, mesh and solve are read

@@ -1,4 +1,4 @@
-//! The surface hip (issue 25): a real hip from segmented cartilage surfaces.
+//! The surface hip: a real hip from segmented cartilage surfaces.
 //!
 //! * Round trip: the synthetic hip's cartilage, meshed and written as STL
 //!   (binary, in LPS millimetres, shifted), read back as a surface hip gives

@@ -1,4 +1,4 @@
-//! Surface input (issue 25): every refusal of a surface file with the exact
+//! Surface input: every refusal of a surface file with the exact
 //! text a user sees, the repairs that are reported, the bundled LibHip hips
 //! read as one closed shell each (the one with a known non-manifold edge is
 //! refused with its edge), and no panic on any input: random bytes and
