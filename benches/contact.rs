@@ -34,6 +34,10 @@ const PROBLEMS: &[(&str, &str)] = &[
         "peers' benchmark 40x40x6, penalty per current area (as the peers)",
     ),
     ("ni_20", "near-incompressible 20x20x4, K/G = 1000"),
+    (
+        "ni_20_plain",
+        "the same, plain force control with default Newton settings",
+    ),
     ("ni_40", "near-incompressible 40x40x6, K/G = 1000"),
     ("ni_40x12", "near-incompressible 40x40x12, K/G = 1000"),
     ("hip_coarse", "hip SSM walking, coarse (3 mm)"),
@@ -67,6 +71,11 @@ fn indentation(name: &str) -> Value {
             ..Indentation::peers(40, 6)
         },
         "ni_20" => Indentation::near_incompressible(20, 4),
+        "ni_20_plain" => Indentation {
+            settings: arthro::fe::SolverSettings::default(),
+            approach: None,
+            ..Indentation::near_incompressible(20, 4)
+        },
         "ni_40" => Indentation::near_incompressible(40, 6),
         "ni_40x12" => Indentation::near_incompressible(40, 12),
         _ => unreachable!(),
