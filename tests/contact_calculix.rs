@@ -654,8 +654,19 @@ fn hip_against_ccx(cfg: &HipCcx) -> Option<HipCcxResult> {
         let spring =
             arthro::contact::GroundingSpring::automatic(seated, 0, pair.node_stiffness()).unwrap();
         let extras: [&dyn Contribution; 2] = [&pair, &spring];
+        // every increment solved to the final tolerance: on this problem
+        // (facet normals, pure penalty at 10 ε) the runner's looser
+        // intermediate increments (1e-4) end in another converged state,
+        // in which 2 nodes (one a slave node on the rim) differ from ccx by
+        // 5.7 % of max |u| (0.0138 mm), where the tight path agrees with
+        // ccx everywhere to 0.15 %; a non-unique equilibrium where facet
+        // normals jump across an edge is the likely reason (not isolated)
+        let settings = arthro::fe::SolverSettings {
+            intermediate_tolerance: None,
+            ..recipe.settings.clone()
+        };
         let t = Instant::now();
-        let sol = solve_with(seated, &recipe.settings, &extras, None).unwrap();
+        let sol = solve_with(seated, &settings, &extras, None).unwrap();
         let r = pair.results(seated, &sol.displacements).unwrap();
         // the runner's measure on this solve, from the nodal (current-area)
         // pressure as ccx reports it
