@@ -13,33 +13,22 @@
 //! 0.5 mm although the model-form residual never looks like noise; the
 //! same data without the shift must come back unexplained. About 30 s.
 
+use crate::common::knee::{knee_cases, small_knee_study};
 use arthro::dea::knee::{KneeDeaAdjust, KneeDeaOptions, sample_geometry, solve_knee_dea};
 use arthro::diagnosis::blindtest::{FeBlindOptions, Truth, synthesize_fe};
 use arthro::diagnosis::forward::{FeCase, FieldSampler, KneeFeForward};
 use arthro::diagnosis::{DiagnosisOptions, diagnose};
 use arthro::measure::sensor::PressureField;
-use arthro::runner::knee::{KneeRecipe, knee_recipe};
-
-const STUDY: &str = r#"
-study small_knee { title = "three cases of the synthetic knee" }
-material cartilage = neo_hookean { G = 1.37 MPa, K = 16.67 MPa }
-specimen knee = synthetic_knee { seed = 1, cartilage = cartilage, bone_k = 100.5 MPa }
-variant intact = intact
-variant graft  = graft { condyle = medial, offset = 6.5 mm, depth = 11.1 mm, length = 10 mm, bvtv = 0.646 }
-load flex0  = axial { force = 500 N }
-load flex10 = axial { force = 500 N, flexion = 10 deg }
-solver { method = fe, pressure_threshold = 0.1 MPa }
-output contact_area
-"#;
+use arthro::runner::knee::KneeRecipe;
 
 fn cases() -> Vec<(String, KneeRecipe)> {
-    let s = arthro::study::check_source(STUDY).expect("study checks");
-    arthro::study::expand(&s)
-        .unwrap()
-        .iter()
-        .map(|c| (c.name.clone(), knee_recipe(c).unwrap()))
-        .take(3)
-        .collect()
+    let mut c = knee_cases(&small_knee_study(
+        "three cases of the synthetic knee",
+        11.1,
+        &[0, 10],
+    ));
+    c.truncate(3);
+    c
 }
 
 /// Solved fields of `cases` by the knee DEA at `spacing` with `adjust`.

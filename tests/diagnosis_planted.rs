@@ -2,33 +2,20 @@
 //! "unexplained" for noise only, and the blind test must score on a small
 //! set of blind cases.
 
+use crate::common::knee::{knee_cases, small_knee_study};
 use arthro::dea::knee::KneeDeaOptions;
 use arthro::diagnosis::blindtest::{BlindOptions, Truth, blindtest, synthesize};
 use arthro::diagnosis::forward::KneeDeaForward;
 use arthro::diagnosis::measured::read_measured;
 use arthro::diagnosis::{DiagnosisOptions, diagnose};
-use arthro::runner::knee::{KneeRecipe, knee_recipe};
-
-const STUDY: &str = r#"
-study small_knee { title = "two variants of the synthetic knee" }
-material cartilage = neo_hookean { G = 1.37 MPa, K = 16.67 MPa }
-specimen knee = synthetic_knee { seed = 1, cartilage = cartilage, bone_k = 100.5 MPa }
-variant intact = intact
-variant graft  = graft { condyle = medial, offset = 6.5 mm, depth = 10 mm, length = 10 mm, bvtv = 0.646 }
-load flex0  = axial { force = 500 N }
-load flex10 = axial { force = 500 N, flexion = 10 deg }
-load flex30 = axial { force = 500 N, flexion = 30 deg }
-solver { method = fe, pressure_threshold = 0.1 MPa }
-output contact_area
-"#;
+use arthro::runner::knee::KneeRecipe;
 
 fn cases() -> Vec<(String, KneeRecipe)> {
-    let s = arthro::study::check_source(STUDY).expect("study checks");
-    arthro::study::expand(&s)
-        .unwrap()
-        .iter()
-        .map(|c| (c.name.clone(), knee_recipe(c).unwrap()))
-        .collect()
+    knee_cases(&small_knee_study(
+        "two variants of the synthetic knee",
+        10.0,
+        &[0, 10, 30],
+    ))
 }
 
 fn model(c: &[(String, KneeRecipe)]) -> KneeDeaForward {

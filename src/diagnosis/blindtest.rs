@@ -30,13 +30,13 @@
 //! out-of-library film effects on their fields ([`synthesize_fe`]), and
 //! diagnoses with the model-form rule ([`DiagnosisOptions::model_form`]).
 
-use super::effects::{Augment, LIBRARY, effect};
-use super::forward::{ForwardModel, finish_readings, observation, raw_readings};
+use super::effects::{Augment, LIBRARY, SensorAdjust, effect};
+use super::forward::{ForwardModel, Observation, finish_readings, observation, raw_readings};
 use super::measured::{Measured, MeasuredCase, MeasuredMap, read_measured};
 use super::{DiagnosisError, DiagnosisOptions, diagnose};
 use crate::dea::knee::{KneeDeaAdjust, KneeDeaOptions, sample_geometry, solve_knee_dea};
 use crate::geometry::rng::SplitMix64;
-use crate::measure::sensor::PressureField;
+use crate::measure::sensor::{PressureField, SensorSpec};
 use crate::runner::knee::{KneeRecipe, default_sensor};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -220,6 +220,54 @@ fn truth_augment(t: &Truth) -> Augment {
     }
 }
 
+/// Whether a truth's sensor reads the exact partial-sensel area average:
+/// a full-sensel average without misregistration.
+fn reads_exact_average(s: &SensorAdjust) -> bool {
+    s.averaging >= 1.0 && s.shift == [0.0; 2] && s.rotation == 0.0
+}
+
+/// The exact partial-sensel area average of `field` on `spec`'s grid
+/// ([`crate::measure::sensor::sense`]), before threshold, saturation and
+/// noise.
+fn exact_readings(
+    spec: &SensorSpec,
+    field: &PressureField,
+    case: &str,
+) -> Result<Vec<f64>, DiagnosisError> {
+    let bare = SensorSpec {
+        threshold: 0.0,
+        saturation: None,
+        noise: None,
+        ..spec.clone()
+    };
+    Ok(crate::measure::sensor::sense(&bare, field)
+        .map_err(|e| DiagnosisError::Model(format!("truth {case}: {e}")))?
+        .values)
+}
+
+/// The noise generator of blind case `k` of a data set seeded `seed`.
+fn case_rng(seed: u64, k: usize) -> SplitMix64 {
+    SplitMix64::new(seed ^ (k as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F))
+}
+
+/// A synthetic case's measurement on the one grid `spec`: its scalars and
+/// its map, unplaced (the study's nominal placement).
+fn one_grid_case(ob: Observation, spec: &SensorSpec) -> MeasuredCase {
+    MeasuredCase {
+        scalars: ob.scalars,
+        map: Some(MeasuredMap {
+            rows: spec.rows,
+            cols: spec.cols,
+            pitch: spec.pitch,
+            origin: None,
+            rotation: None,
+            values: ob.map,
+        }),
+        pads: Vec::new(),
+        at: (1, 1),
+    }
+}
+
 /// Synthetic measurements of `cases` under truth `t` (module docs).
 pub fn synthesize(
     cases: &[(String, KneeRecipe)],
@@ -247,45 +295,19 @@ pub fn synthesize(
             .sensor
             .clone()
             .unwrap_or_else(|| default_sensor(&recipe.knee));
-        let exact =
-            a.sensor.averaging >= 1.0 && a.sensor.shift == [0.0; 2] && a.sensor.rotation == 0.0;
-        let mut raw = if exact {
-            // the exact partial-sensel area average of the sensor model
-            let bare = crate::measure::sensor::SensorSpec {
-                threshold: 0.0,
-                saturation: None,
-                noise: None,
-                ..spec.clone()
-            };
-            crate::measure::sensor::sense(&bare, &sol.field)
-                .map_err(|e| DiagnosisError::Model(format!("truth {name}: {e}")))?
-                .values
+        let mut raw = if reads_exact_average(&a.sensor) {
+            exact_readings(&spec, &sol.field, name)?
         } else {
             raw_readings(&sol, &spec, &a.sensor, 12)
         };
-        let mut rng = SplitMix64::new(noise.2 ^ (k as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F));
+        let mut rng = case_rng(noise.2, k);
         for v in raw.iter_mut() {
             let (n1, n2) = (rng.next_normal(), rng.next_normal());
             *v += *v * noise.0 * n1 + noise.1 * n2;
         }
         finish_readings(&mut raw, &a.sensor);
         let ob = observation(raw, &spec, geo.midline * 1e-3);
-        out.cases.insert(
-            name.clone(),
-            MeasuredCase {
-                scalars: ob.scalars,
-                map: Some(MeasuredMap {
-                    rows: spec.rows,
-                    cols: spec.cols,
-                    pitch: spec.pitch,
-                    origin: None,
-                    rotation: None,
-                    values: ob.map,
-                }),
-                pads: Vec::new(),
-                at: (1, 1),
-            },
-        );
+        out.cases.insert(name.clone(), one_grid_case(ob, &spec));
     }
     Ok(out)
 }
@@ -373,10 +395,24 @@ pub fn blindtest(
         files.push(f);
     }
     // 2. diagnose from the files only
+    let verdicts = diagnose_files(&files, progress, |m| diagnose(model, m, &opts.diagnosis))?;
+    score(dir, truths, files, verdicts)
+}
+
+type Verdict = (Option<String>, (f64, f64), f64, Option<Vec<f64>>);
+
+/// Diagnose each blind case from its measurement file only, with
+/// `diagnose`: the verdict, the held-out gap before and after it, the
+/// time and the fitted parameters.
+fn diagnose_files(
+    files: &[std::path::PathBuf],
+    progress: &dyn Fn(&str),
+    diagnose: impl Fn(&Measured) -> Result<super::Diagnosis, DiagnosisError>,
+) -> Result<Vec<Verdict>, DiagnosisError> {
     let mut verdicts = Vec::new();
-    for f in &files {
+    for f in files {
         let m = read_measured(f)?;
-        let d = diagnose(model, &m, &opts.diagnosis)?;
+        let d = diagnose(&m)?;
         let after = d.winner.as_ref().map_or(d.base_objective.1, |_| {
             d.base_objective.1 * (1.0 - d.candidates[0].held_out_share).max(0.0).sqrt()
         });
@@ -394,10 +430,8 @@ pub fn blindtest(
             params,
         ));
     }
-    score(dir, truths, files, verdicts)
+    Ok(verdicts)
 }
-
-type Verdict = (Option<String>, (f64, f64), f64, Option<Vec<f64>>);
 
 /// Reveal the truth (written to `dir/truth.json` only now) and score the
 /// verdicts.
@@ -701,23 +735,13 @@ pub fn synthesize_fe(
         cases: BTreeMap::new(),
     };
     for (i, (name, field)) in model.case_names().iter().zip(fields).enumerate() {
-        let exact = sensor.averaging >= 1.0 && sensor.shift == [0.0; 2] && sensor.rotation == 0.0;
-        let mut raw = if exact {
-            let bare = crate::measure::sensor::SensorSpec {
-                threshold: 0.0,
-                saturation: None,
-                noise: None,
-                ..spec.clone()
-            };
-            crate::measure::sensor::sense(&bare, field)
-                .map_err(|e| DiagnosisError::Model(format!("truth {name}: {e}")))?
-                .values
+        let mut raw = if reads_exact_average(&sensor) {
+            exact_readings(spec, field, name)?
         } else {
             let f = FieldSampler::new(field.clone());
             raw_readings_of(&|x, y| f.pressure_at(x, y), spec, &sensor, opts.subsamples)
         };
-        let mut rng =
-            SplitMix64::new(noise_seed ^ (i as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F));
+        let mut rng = case_rng(noise_seed, i);
         for v in raw.iter_mut() {
             let (n1, n2) = (rng.next_normal(), rng.next_normal());
             if *v > 0.0 {
@@ -750,22 +774,7 @@ pub fn synthesize_fe(
         }
         finish_readings(&mut raw, &sensor);
         let ob = observation(raw, spec, model.landmarks(i).0);
-        out.cases.insert(
-            name.clone(),
-            MeasuredCase {
-                scalars: ob.scalars,
-                map: Some(MeasuredMap {
-                    rows: spec.rows,
-                    cols: spec.cols,
-                    pitch: spec.pitch,
-                    origin: None,
-                    rotation: None,
-                    values: ob.map,
-                }),
-                pads: Vec::new(),
-                at: (1, 1),
-            },
-        );
+        out.cases.insert(name.clone(), one_grid_case(ob, spec));
     }
     Ok(out)
 }
@@ -832,26 +841,8 @@ pub fn blindtest_fe(
     }
     let nulls = super::NullCache::new();
     let lib = super::effects::library();
-    let mut verdicts = Vec::new();
-    for f in &files {
-        let m = read_measured(f)?;
-        let d = super::diagnose_cached(model, &m, &lib, &opts.diagnosis, &nulls)?;
-        let after = d.winner.as_ref().map_or(d.base_objective.1, |_| {
-            d.base_objective.1 * (1.0 - d.candidates[0].held_out_share).max(0.0).sqrt()
-        });
-        progress(&format!(
-            "{}: {} ({:.1} s)",
-            f.display(),
-            d.winner.as_deref().unwrap_or("unexplained"),
-            d.seconds
-        ));
-        let params = d.winner.as_ref().map(|_| d.candidates[0].params.clone());
-        verdicts.push((
-            d.winner.clone(),
-            (d.base_objective.1, after),
-            d.seconds,
-            params,
-        ));
-    }
+    let verdicts = diagnose_files(&files, progress, |m| {
+        super::diagnose_cached(model, m, &lib, &opts.diagnosis, &nulls)
+    })?;
     score(dir, truths, files, verdicts)
 }

@@ -100,14 +100,14 @@ pub const LIBRARY: &[Effect] = &[
     Effect {
         name: "sensor_shift",
         doc: "film misregistration: translation of the sensor grid",
-        params: &[p("dx", "mm", -3.0, 3.0, 0.0), p("dy", "mm", -3.0, 3.0, 0.0)],
+        params: SHIFT,
         apply: |v, a| a.sensor.shift = [v[0] * 1e-3, v[1] * 1e-3],
         needs_fill: false,
     },
     Effect {
         name: "sensor_rotation",
         doc: "film misregistration: rotation of the sensor grid about its centre",
-        params: &[p("rotation", "deg", -10.0, 10.0, 0.0)],
+        params: ROTATION,
         apply: |v, a| a.sensor.rotation = v[0].to_radians(),
         needs_fill: false,
     },
@@ -170,35 +170,51 @@ pub const LIBRARY: &[Effect] = &[
 /// ([`pad_effects`]); on one pad they would be `sensor_shift` and
 /// `sensor_rotation` again.
 pub const PAD_LIBRARY: &[Effect] = &[
-    Effect {
-        name: "sensor_pad1_shift",
-        doc: "misregistration of the film's first pad: its translation",
-        params: &[p("dx", "mm", -3.0, 3.0, 0.0), p("dy", "mm", -3.0, 3.0, 0.0)],
-        apply: |v, a| a.sensor.pads[0].shift = [v[0] * 1e-3, v[1] * 1e-3],
-        needs_fill: false,
-    },
-    Effect {
-        name: "sensor_pad1_rotation",
-        doc: "misregistration of the film's first pad: its rotation about its centre",
-        params: &[p("rotation", "deg", -10.0, 10.0, 0.0)],
-        apply: |v, a| a.sensor.pads[0].rotation = v[0].to_radians(),
-        needs_fill: false,
-    },
-    Effect {
-        name: "sensor_pad2_shift",
-        doc: "misregistration of the film's second pad: its translation",
-        params: &[p("dx", "mm", -3.0, 3.0, 0.0), p("dy", "mm", -3.0, 3.0, 0.0)],
-        apply: |v, a| a.sensor.pads[1].shift = [v[0] * 1e-3, v[1] * 1e-3],
-        needs_fill: false,
-    },
-    Effect {
-        name: "sensor_pad2_rotation",
-        doc: "misregistration of the film's second pad: its rotation about its centre",
-        params: &[p("rotation", "deg", -10.0, 10.0, 0.0)],
-        apply: |v, a| a.sensor.pads[1].rotation = v[0].to_radians(),
-        needs_fill: false,
-    },
+    pad_shift::<0>(
+        "sensor_pad1_shift",
+        "misregistration of the film's first pad: its translation",
+    ),
+    pad_rotation::<0>(
+        "sensor_pad1_rotation",
+        "misregistration of the film's first pad: its rotation about its centre",
+    ),
+    pad_shift::<1>(
+        "sensor_pad2_shift",
+        "misregistration of the film's second pad: its translation",
+    ),
+    pad_rotation::<1>(
+        "sensor_pad2_rotation",
+        "misregistration of the film's second pad: its rotation about its centre",
+    ),
 ];
+
+/// The parameters of a film's or a pad's translation.
+const SHIFT: &[Param] = &[p("dx", "mm", -3.0, 3.0, 0.0), p("dy", "mm", -3.0, 3.0, 0.0)];
+
+/// The parameter of a film's or a pad's rotation.
+const ROTATION: &[Param] = &[p("rotation", "deg", -10.0, 10.0, 0.0)];
+
+/// The translation of pad `PAD` (parameters [`SHIFT`]).
+const fn pad_shift<const PAD: usize>(name: &'static str, doc: &'static str) -> Effect {
+    Effect {
+        name,
+        doc,
+        params: SHIFT,
+        apply: |v, a| a.sensor.pads[PAD].shift = [v[0] * 1e-3, v[1] * 1e-3],
+        needs_fill: false,
+    }
+}
+
+/// The rotation of pad `PAD` about its centre (parameter [`ROTATION`]).
+const fn pad_rotation<const PAD: usize>(name: &'static str, doc: &'static str) -> Effect {
+    Effect {
+        name,
+        doc,
+        params: ROTATION,
+        apply: |v, a| a.sensor.pads[PAD].rotation = v[0].to_radians(),
+        needs_fill: false,
+    }
+}
 
 /// The per-pad registration candidates of a film of `pads` pads (none
 /// for one pad).

@@ -2,6 +2,7 @@
 
 #![allow(dead_code)]
 
+pub mod knee;
 pub mod thin_layer;
 
 use arthro::fe::mesh::BoxMesh;
