@@ -12,6 +12,7 @@ use crate::runner::{
     cache::{Cache, FileKind},
     stages::StandardPipeline,
 };
+use crate::study::typed::Forward;
 use crate::study::{self, Study};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -179,22 +180,13 @@ pub enum Command {
     },
 }
 
-/// Which forward model a diagnosis uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum ForwardKind {
-    /// The cached FE solution of each case (sensor effects on the solved
-    /// field; model effects by the DEA's correction).
-    Fe,
-    /// The knee elastic-foundation model (screening).
-    Dea,
-}
-
 /// The forward-model options of `diagnose` and `blindtest`.
 #[derive(Debug, clap::Args)]
 pub struct ForwardArgs {
-    /// Forward model (default: `fe` for a study whose solver is FE, else `dea`).
-    #[arg(long, value_enum)]
-    pub forward: Option<ForwardKind>,
+    /// Forward model, `fe` or `dea` (default: the study's `diagnosis {
+    /// forward }`, by default `fe` for a study whose solver is FE, else `dea`).
+    #[arg(long)]
+    pub forward: Option<Forward>,
     /// Only the study's cases whose name matches this glob.
     #[arg(long)]
     pub study_cases: Option<String>,
@@ -207,21 +199,8 @@ pub struct ForwardArgs {
 }
 
 impl ForwardArgs {
-    fn kind(&self, s: &Study) -> Result<ForwardKind, String> {
-        if let Some(k) = self.forward {
-            return Ok(k);
-        }
-        let cases = study::expand(s).map_err(|e| format!("error: {e}"))?;
-        Ok(
-            if cases
-                .iter()
-                .any(|c| c.inputs.solver.method == study::typed::Method::Fe)
-            {
-                ForwardKind::Fe
-            } else {
-                ForwardKind::Dea
-            },
-        )
+    fn kind(&self, s: &Study) -> Result<Forward, String> {
+        diagnosis::forward_of_study(s, self.forward).map_err(|e| format!("error: {e}"))
     }
 
     fn run_options(&self) -> RunOptions {
@@ -539,7 +518,26 @@ fn film_lines(s: &Study) -> Vec<String> {
             ));
         }
     }
+    if !seen.is_empty() {
+        out.push(diagnosis_line(s));
+    }
     out
+}
+
+/// The forward model a diagnosis of `s` uses, and where that comes from.
+fn diagnosis_line(s: &Study) -> String {
+    match diagnosis::forward_of_study(s, None) {
+        Ok(f) if Forward::follows_solver(&s.diagnosis) => format!(
+            "diagnosis: forward model {} (the study's solver method; `diagnosis {{ forward = fe | dea }}` or `--forward` choose)",
+            f.name()
+        ),
+        Ok(f) => format!(
+            "diagnosis: forward model {} (diagnosis {{ forward = {} }})",
+            f.name(),
+            f.name()
+        ),
+        Err(e) => format!("diagnosis: {e}"),
+    }
 }
 
 fn uses_dea(s: &Study) -> bool {
@@ -1003,7 +1001,7 @@ fn diagnose(
     let subsamples = 6;
     let kind = forward.kind(&s)?;
     let model: Box<dyn diagnosis::forward::ForwardModel> = match kind {
-        ForwardKind::Dea => {
+        Forward::Dea => {
             let mut kc = knee_cases(&s)?;
             if let Some(g) = &forward.study_cases {
                 let sel = runner::select_cases(&s, Some(g)).map_err(|e| format!("error: {e}"))?;
@@ -1014,14 +1012,14 @@ fn diagnose(
                     .map_err(|e| format!("error: {e}"))?,
             )
         }
-        ForwardKind::Fe => Box::new(forward.fe_model(&s)?.0),
+        Forward::Fe => Box::new(forward.fe_model(&s)?.0),
     };
     let model = model.as_ref();
     // a study's own candidates re-model the study with the DEA: with the
     // FE forward model only the library's effects apply
     let candidates = match kind {
-        ForwardKind::Dea => diagnosis::candidates_of_study(&s, dea, subsamples),
-        ForwardKind::Fe => diagnosis::effects::library(),
+        Forward::Dea => diagnosis::candidates_of_study(&s, dea, subsamples),
+        Forward::Fe => diagnosis::effects::library(),
     };
     for n in &only {
         if !candidates.iter().any(|c| c.name() == n) {
@@ -1035,8 +1033,8 @@ fn diagnose(
     let opts = diagnosis::DiagnosisOptions {
         only,
         ..match kind {
-            ForwardKind::Dea => Default::default(),
-            ForwardKind::Fe => diagnosis::DiagnosisOptions::model_form(),
+            Forward::Dea => Default::default(),
+            Forward::Fe => diagnosis::DiagnosisOptions::model_form(),
         }
     };
     let d = diagnosis::diagnose_with(model, &data, &candidates, &opts)
@@ -1056,14 +1054,7 @@ fn diagnose(
     if let Some(o) = body.as_object_mut() {
         o.insert("study".into(), s.name.clone().into());
         o.insert("measured".into(), measured.display().to_string().into());
-        o.insert(
-            "forward".into(),
-            match kind {
-                ForwardKind::Fe => "fe",
-                ForwardKind::Dea => "dea",
-            }
-            .into(),
-        );
+        o.insert("forward".into(), kind.name().into());
     }
     let messages = vec![
         (
@@ -1094,7 +1085,7 @@ fn blindtest(
     let (_, s) = load(file)?;
     let started = std::time::Instant::now();
     let report = match forward.kind(&s)? {
-        ForwardKind::Dea => {
+        Forward::Dea => {
             if truth.is_some() || !planted.is_empty() {
                 return Err(
                     "error: --truth and --planted need the FE forward model (--forward fe)".into(),
@@ -1115,7 +1106,7 @@ fn blindtest(
             diagnosis::blindtest::blindtest(&kc, &model, dir, &opts, &|m| eprintln!("{m}"))
                 .map_err(|e| format!("error: {e}"))?
         }
-        ForwardKind::Fe => {
+        Forward::Fe => {
             let Some(truth) = truth else {
                 return Err("error: an FE blind test needs --truth STUDY: the same cases solved by another model than the forward model".into());
             };

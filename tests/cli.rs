@@ -368,3 +368,51 @@ fn export_meshes_without_solving() {
         "an export solved a knee case"
     );
 }
+
+/// `arthro check` prints the forward model a diagnosis of a knee study
+/// uses and where it comes from; a bad `--forward` is refused by name.
+#[test]
+fn check_prints_the_diagnosis_forward_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let knee = "study s {}\n\
+         material c = neo_hookean { G = 1.37 MPa, K = 16.67 MPa }\n\
+         specimen x = synthetic_knee { cartilage = c }\n\
+         variant v = intact\n\
+         load l = axial { force = 500 N }\n";
+    std::fs::write(dir.path().join("a.study"), knee).unwrap();
+    std::fs::write(
+        dir.path().join("b.study"),
+        format!("{knee}diagnosis {{ forward = dea }}\n"),
+    )
+    .unwrap();
+    let (ok, out, err) = arthro(dir.path(), &["check", "a.study", "b.study"]);
+    assert!(ok, "{out}\n{err}");
+    let lines: Vec<&str> = out
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("diagnosis: "))
+        .collect();
+    assert_eq!(
+        lines,
+        [
+            "forward model fe (the study's solver method; `diagnosis { forward = fe | dea }` or `--forward` choose)",
+            "forward model dea (diagnosis { forward = dea })",
+        ],
+        "{out}"
+    );
+    let (ok, _, err) = arthro(
+        dir.path(),
+        &[
+            "diagnose",
+            "b.study",
+            "--measured",
+            "m.json",
+            "--forward",
+            "fem",
+        ],
+    );
+    assert!(!ok);
+    assert!(
+        err.contains("`fem` is not a forward model (expected fe or dea)"),
+        "{err}"
+    );
+}

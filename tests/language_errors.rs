@@ -71,7 +71,7 @@ const CASES: &[(&str, Mutation, &str)] = &[
     (
         "unknown_keyword",
         Mutation::Append("outptu peak_pressure\n"),
-        "error: unknown block `outptu`\n --> unknown_keyword.study:7:1\n  |\n7 | outptu peak_pressure\n  | ^^^^^^ expected one of: study, specimen, material, variant, load, mesh, solver, sensor, pad, executor, sweep, output, claim, calibrate, candidate\n  = hint: did you mean `output`?\n\n1 error in unknown_keyword.study\n",
+        "error: unknown block `outptu`\n --> unknown_keyword.study:7:1\n  |\n7 | outptu peak_pressure\n  | ^^^^^^ expected one of: study, specimen, material, variant, load, mesh, solver, sensor, pad, diagnosis, executor, sweep, output, claim, calibrate, candidate\n  = hint: did you mean `output`?\n\n1 error in unknown_keyword.study\n",
     ),
     (
         "claim_names",
@@ -128,6 +128,16 @@ const CASES: &[(&str, Mutation, &str)] = &[
             "calibrate kappa {\n    fit specimen.hip.incongruity_variation in [0.2, 1.5]\n    objective = rms\n    measured  = \"film.json\"\n}\n",
         ),
         "error: fit bound 1.5 of `specimen.hip.incongruity_variation` is out of range\n --> fit_bound_out_of_range.study:8:5\n  |\n8 |     fit specimen.hip.incongruity_variation in [0.2, 1.5]\n  |     ^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^ expected a number between 0 and 1\n  = hint: it scales the gap's irregular part against its mean: 0 gives a smooth gap, 1 one that varies as much as its mean (floored at a fifth of it)\n\n1 error in fit_bound_out_of_range.study\n",
+    ),
+    (
+        "bad_forward_model",
+        Mutation::Append("diagnosis { forward = fem }\n"),
+        "error: unknown forward `fem`\n --> bad_forward_model.study:7:23\n  |\n7 | diagnosis { forward = fem }\n  |                       ^^^ expected one of: solver, fe, dea\n  = hint: did you mean `fe`?\n\n1 error in bad_forward_model.study\n",
+    ),
+    (
+        "fe_forward_model_of_a_dea_study",
+        Mutation::Append("solver { method = dea }\ndiagnosis { forward = fe }\n"),
+        "error: `forward = fe` needs an FE study\n --> fe_forward_model_of_a_dea_study.study:8:23\n  |\n8 | diagnosis { forward = fe }\n  |                       ^^ the FE forward model reads each case's solved FE field\n  = hint: write `solver { method = fe }`, or `forward = dea` for the study's DEA\n\n1 error in fe_forward_model_of_a_dea_study.study\n",
     ),
     (
         "several_errors_at_once",

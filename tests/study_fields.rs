@@ -203,7 +203,7 @@ fn every_schema_field_reaches_a_stage() {
     let mut unread = Vec::new();
     for b in BLOCKS
         .iter()
-        .filter(|b| b.keyword != "study" && b.keyword != "executor")
+        .filter(|b| !["study", "executor", "diagnosis"].contains(&b.keyword))
     {
         for k in b.kinds {
             for f in k.fields {
@@ -237,7 +237,7 @@ fn every_schema_field_reaches_a_stage() {
     // the schema's field rows, counted independently of the loop above
     let rows: usize = BLOCKS
         .iter()
-        .filter(|b| b.keyword != "study" && b.keyword != "executor")
+        .filter(|b| !["study", "executor", "diagnosis"].contains(&b.keyword))
         .flat_map(|b| b.kinds)
         .map(|k| k.fields.len())
         .sum();
@@ -329,4 +329,60 @@ fn sensor_frame_reaches_the_film() {
     let s = arthro::study::check_source(src).unwrap();
     let film = arthro::study::typed::Sensor::build(s.sensor.as_ref().unwrap(), &s.pads).unwrap();
     assert_eq!(film.frame, Some(12));
+}
+
+/// The `diagnosis` block's `forward` is the forward model `arthro
+/// diagnose` and `blindtest` use (no stage reads it, so it enters no key):
+/// by default the study's solver method, `fe` or `dea` when written, the
+/// command line's `--forward` over both.
+#[test]
+fn diagnosis_forward_reaches_the_diagnosis() {
+    use arthro::diagnosis::forward_of_study;
+    use arthro::study::typed::Forward;
+    let study = |solver: &str, diagnosis: &str| {
+        arthro::study::check_source(&format!(
+            "study s {{}}\n\
+             material c = neo_hookean {{ G = 1.37 MPa, K = 16.67 MPa }}\n\
+             specimen x = synthetic_knee {{ cartilage = c }}\n\
+             variant v = intact\n\
+             load l = axial {{ force = 500 N }}\n\
+             solver {{ method = {solver} }}\n{diagnosis}"
+        ))
+        .unwrap()
+    };
+    let forward = |s: &arthro::study::Study, flag| forward_of_study(s, flag).unwrap();
+    assert_eq!(forward(&study("fe", ""), None), Forward::Fe);
+    assert_eq!(forward(&study("dea", ""), None), Forward::Dea);
+    let fe_dea = study("fe", "diagnosis { forward = dea }\n");
+    assert_eq!(forward(&fe_dea, None), Forward::Dea);
+    assert_eq!(forward(&fe_dea, Some(Forward::Fe)), Forward::Fe);
+    assert_eq!(
+        forward(&study("dea", "diagnosis { forward = solver }\n"), None),
+        Forward::Dea
+    );
+    assert_eq!(
+        forward(&study("dea", "diagnosis { forward = dea }\n"), None),
+        Forward::Dea
+    );
+    assert_eq!(
+        forward(
+            &study("fe", "diagnosis { forward = fe }\n"),
+            Some(Forward::Dea)
+        ),
+        Forward::Dea
+    );
+    // the choice changes no stage: every case's plan (and so its keys) is
+    // that of the study without the block
+    assert_eq!(planned(&fe_dea), planned(&study("fe", "")));
+    let names: Vec<&str> = arthro::study::schema::block("diagnosis").unwrap().kinds[0]
+        .fields
+        .iter()
+        .map(|f| f.name)
+        .collect();
+    assert_eq!(names, ["forward"]);
+    assert_eq!("dea".parse::<Forward>(), Ok(Forward::Dea));
+    assert_eq!(
+        "fem".parse::<Forward>(),
+        Err("`fem` is not a forward model (expected fe or dea)".to_string())
+    );
 }

@@ -129,3 +129,18 @@ pub fn solved_knee_cases(
     }
     Ok((out, cost))
 }
+
+/// The forward model a diagnosis of `study` uses: `flag` (the command
+/// line's `--forward`) when given, else the study's `diagnosis { forward }`
+/// (by default the study's solver method).
+pub fn forward_of_study(
+    study: &crate::study::Study,
+    flag: Option<crate::study::typed::Forward>,
+) -> Result<crate::study::typed::Forward, DiagnosisError> {
+    use crate::study::typed::{Forward, Solver};
+    if let Some(f) = flag {
+        return Ok(f);
+    }
+    let solver = Solver::build(&study.solver).map_err(|e| DiagnosisError::Input(e.to_string()))?;
+    Forward::build(&study.diagnosis, &solver).map_err(|e| DiagnosisError::Input(e.to_string()))
+}

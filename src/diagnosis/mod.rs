@@ -51,7 +51,8 @@ mod render;
 mod results;
 
 pub use cases::{
-    SolveCost, candidates_of_study, knee_cases_of_study, knee_model_of_study, solved_knee_cases,
+    SolveCost, candidates_of_study, forward_of_study, knee_cases_of_study, knee_model_of_study,
+    solved_knee_cases,
 };
 use discrepancy::{Attribution, Discrepancy, NullCache, NullStat};
 use effects::{Augment, Candidate, Setting};

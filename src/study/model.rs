@@ -139,6 +139,9 @@ pub struct Study {
     pub candidates: Vec<CandidateEffect>,
     /// Cluster settings (`executor` block).
     pub executor: ExecutorSettings,
+    /// Gap-diagnosis settings (`diagnosis` block; all defaults when
+    /// unwritten). Read by the diagnosis only, never part of a key.
+    pub diagnosis: Entity,
     /// The knee film (`sensor` block), if declared.
     pub sensor: Option<Entity>,
     /// The film's pads (`pad` blocks), in source order.

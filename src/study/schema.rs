@@ -705,6 +705,16 @@ pub const BLOCKS: &[BlockSpec] = &[
         }],
     },
     BlockSpec {
+        keyword: "diagnosis",
+        named: false,
+        repeated: false,
+        kinds: &[KindSpec {
+            name: "diagnosis",
+            doc: "knee: the gap diagnosis (`arthro diagnose`, `blindtest`; `--forward` overrides): `forward` = fe (each case's solved FE field), dea (the elastic-foundation model) or solver (the study's solver method); never part of a key",
+            fields: &[choice("forward", &["solver", "fe", "dea"], "solver")],
+        }],
+    },
+    BlockSpec {
         keyword: "executor",
         named: false,
         repeated: false,

@@ -811,6 +811,56 @@ impl Solver {
     }
 }
 
+/// The forward model of a gap diagnosis (`diagnosis { forward }`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Forward {
+    /// Each case's solved FE field.
+    Fe,
+    /// The knee elastic-foundation model (screening).
+    Dea,
+}
+
+impl Forward {
+    /// The forward model of the checked `diagnosis` entity; `solver` (the
+    /// schema's default) is the study's solver method.
+    pub fn build(e: &Entity, solver: &Solver) -> Result<Forward, ModelError> {
+        let r = Reader::new("diagnosis", e)?;
+        Ok(match (r.choice("forward")?, solver.method) {
+            ("fe", _) | ("solver", Method::Fe) => Forward::Fe,
+            _ => Forward::Dea,
+        })
+    }
+
+    /// Whether the checked `diagnosis` entity leaves the choice to the
+    /// study's solver method (`forward = solver`, the default).
+    pub fn follows_solver(e: &Entity) -> bool {
+        Reader::new("diagnosis", e)
+            .and_then(|r| r.choice("forward"))
+            .is_ok_and(|v| v == "solver")
+    }
+
+    /// The name the language and the command line use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Forward::Fe => "fe",
+            Forward::Dea => "dea",
+        }
+    }
+}
+
+impl std::str::FromStr for Forward {
+    type Err = String;
+
+    /// `fe` or `dea` (the command line's `--forward`).
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "fe" => Ok(Forward::Fe),
+            "dea" => Ok(Forward::Dea),
+            _ => Err(format!("`{s}` is not a forward model (expected fe or dea)")),
+        }
+    }
+}
+
 // ---------------------------------------------------------------- reading
 
 /// Reads the fields of one entity against its kind's schema: the field must

@@ -171,6 +171,10 @@ impl Checker {
             .pop()
             .map(|e| self.executor(&e))
             .unwrap_or_default();
+        let diagnosis = take(&mut by_keyword, "diagnosis")
+            .pop()
+            .unwrap_or_else(|| self.defaults("diagnosis"));
+        self.diagnosis(&diagnosis, &solver);
         let sensor = take(&mut by_keyword, "sensor").pop();
         let pads = take(&mut by_keyword, "pad");
         for d in super::film_check::check_film(sensor.as_ref(), &pads, &specimens, &loads, &solver)
@@ -460,7 +464,22 @@ impl Checker {
             calibrations: checked_calibrations,
             candidates: checked_candidates,
             executor,
+            diagnosis,
         })
+    }
+
+    /// The FE forward model of a diagnosis reads each case's solved FE
+    /// field: a DEA study has none.
+    fn diagnosis(&mut self, d: &Entity, solver: &Entity) {
+        let is = |e: &Entity, field: &str, v: &str| matches!(e.params.get(field), Some(Param::Name(s)) if s == v);
+        if is(d, "forward", "fe") && is(solver, "method", "dea") {
+            let span = d.spans.get("forward").copied().unwrap_or(d.span);
+            self.err(
+                Diagnostic::new("`forward = fe` needs an FE study", span)
+                    .expected("the FE forward model reads each case's solved FE field")
+                    .hint("write `solver { method = fe }`, or `forward = dea` for the study's DEA"),
+            );
+        }
     }
 
     /// The `executor` block's settings; `time` and `mem` name only stages
