@@ -7,7 +7,9 @@
 //! model writes (`ARTHRO_BLESS=1` rewrites it).
 
 use arthro::diagnosis::calibrate::{CalibrationResult, calibrate};
-use arthro::diagnosis::measured::{Measured, MeasuredCase, MeasuredMap, read_measured};
+use arthro::diagnosis::measured::{
+    Measured, MeasuredCase, MeasuredMap, MeasuredPad, read_measured,
+};
 use arthro::runner::{self, RunOptions, stages::StandardPipeline};
 use arthro::study::{Study, check_source};
 use std::path::{Path, PathBuf};
@@ -257,4 +259,83 @@ fn measurements_of_a_study_without_a_sensor_are_checked() {
     assert!(e.contains("unknown case `confined/strain01`"), "{e}");
     assert!(e.contains("confined/strain1"), "{e}");
     assert!(e.contains("models no sensor"), "{e}");
+}
+
+/// The study with a Tekscan 4000 film (two 26 × 22 pads, one per
+/// compartment) instead of the one grid, calibrated on one case.
+fn two_pads(src: String) -> String {
+    assert!(src.contains("\ncalibrate bone_k {\n"));
+    src.replace(
+        "\ncalibrate bone_k {\n",
+        "\nsensor { model = tekscan_4000 }\n\ncalibrate bone_k {\n    cases = \"intact/flex0\"\n",
+    )
+}
+
+/// A film of several pads is measured pad by pad (each pad's map under
+/// its name): the fit reads the film in pad order and recovers k = 150
+/// MPa as it does from one grid; a case missing a pad is refused.
+#[test]
+fn calibration_reads_a_film_of_two_pads() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let truth = study(&two_pads(truth_source()));
+    let only = RunOptions {
+        only: Some("intact/flex0".into()),
+        ..opts(&dir.path().join("truth"))
+    };
+    let report = runner::run(&truth, &StandardPipeline, &only).unwrap();
+    let mut measured = Measured {
+        file: "pads.json".into(),
+        ..Measured::default()
+    };
+    for r in &report.cases {
+        let p = runner::knee::knee_payload(r, &report.products).expect("a solved knee case");
+        assert_eq!(p.pads.len(), 2);
+        let mut case = MeasuredCase::default();
+        for k in SCALARS {
+            case.scalars.insert(k.into(), r.metrics()[k]);
+        }
+        for pad in &p.pads {
+            assert_eq!((pad.map.rows, pad.map.cols), (26, 22));
+            case.pads.push(MeasuredPad {
+                name: pad.pad.name.clone(),
+                map: MeasuredMap {
+                    rows: pad.map.rows,
+                    cols: pad.map.cols,
+                    pitch: pad.map.pitch,
+                    origin: None,
+                    rotation: None,
+                    values: pad.map.values.clone(),
+                },
+                at: Default::default(),
+            });
+        }
+        measured.cases.insert(r.case.name.clone(), case);
+    }
+    let s = study(&two_pads(source()));
+    let r = fit(&s, &measured, &cache).unwrap();
+    eprintln!(
+        "two pads: k = {:.4} MPa, J {:.4e} -> {:.4e}, {} evaluations",
+        r.best[0] * 1e-6,
+        r.start_objective,
+        r.best_objective,
+        r.trajectory.len()
+    );
+    assert!(
+        (r.best[0] - 150e6).abs() < 0.005 * 150e6,
+        "k = {}",
+        r.best[0]
+    );
+    assert!(r.best_objective < 0.01 * r.start_objective);
+    let ccc = r
+        .comparisons
+        .iter()
+        .find(|c| c.case == "intact/flex0" && c.quantity == "map_ccc")
+        .unwrap();
+    assert!(ccc.best > 0.99, "{ccc:?}");
+
+    let mut one_pad = measured.clone();
+    one_pad.cases.get_mut("intact/flex0").unwrap().pads.pop();
+    let e = fit(&s, &one_pad, &cache).unwrap_err().to_string();
+    assert!(e.contains("no reading of pad"), "{e}");
 }

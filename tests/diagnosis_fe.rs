@@ -16,7 +16,8 @@
 use crate::common::knee::{knee_cases, small_knee_study};
 use arthro::dea::knee::{KneeDeaAdjust, KneeDeaOptions, sample_geometry, solve_knee_dea};
 use arthro::diagnosis::blindtest::{FeBlindOptions, Truth, synthesize_fe};
-use arthro::diagnosis::forward::{FeCase, FieldSampler, KneeFeForward};
+use arthro::diagnosis::effects::Augment;
+use arthro::diagnosis::forward::{FeCase, FieldSampler, ForwardModel, KneeFeForward};
 use arthro::diagnosis::{DiagnosisOptions, diagnose};
 use arthro::measure::sensor::PressureField;
 use arthro::runner::knee::KneeRecipe;
@@ -130,4 +131,68 @@ fn names_a_film_shift_through_a_model_form_gap_and_refuses_the_gap_alone() {
     // the model-form residual is not noise: the old whiteness gate could
     // never have named anything here
     assert!(d0.discrepancy.unwrap().neighbour_correlation > 0.3);
+}
+
+/// A film of two pads (a Tekscan 4000, 26 × 22 sensels each): the FE
+/// truth reads every pad at its nominal placement. Without noise or an
+/// effect, each pad's map is the forward model's own reading of the same
+/// field; dead rows fall on each pad; a diagnosis takes the two-pad data.
+#[test]
+fn the_fe_truth_reads_a_film_of_two_pads() {
+    let study = small_knee_study("two pads", 11.1, &[0]) + "sensor { model = tekscan_4000 }\n";
+    let c = knee_cases(&study);
+    let solved = fields(&c, 0.3, &KneeDeaAdjust::default());
+    let truth: Vec<PressureField> = solved.iter().map(|f| f.field.clone()).collect();
+    let model = KneeFeForward::new(solved, KneeDeaOptions::default(), 6).unwrap();
+    let film = model.film().clone();
+    let pad_names: Vec<&str> = film.pads.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(pad_names.len(), 2);
+    let quiet = FeBlindOptions {
+        noise_relative: 0.0,
+        noise_absolute: 0.0,
+        ..FeBlindOptions::default()
+    };
+    let m = synthesize_fe(&model, &truth, &Truth::Null, &quiet, 3).unwrap();
+    m.check_against_film(model.case_names(), Some(&film))
+        .unwrap();
+    let dead = Truth::OutOfLibrary {
+        effect: "dead_rows".into(),
+        value: 0.0,
+    };
+    let md = synthesize_fe(&model, &truth, &dead, &quiet, 3).unwrap();
+    for (i, name) in model.case_names().iter().enumerate() {
+        let case = &m.cases[name];
+        assert!(case.map.is_none());
+        let names: Vec<&str> = case.pads.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(names, pad_names);
+        let read = case.film_values(&film).unwrap();
+        let base = model.predict(i, &Augment::default()).unwrap().map;
+        assert_eq!(read.len(), 2 * 26 * 22);
+        let off = read
+            .iter()
+            .zip(&base)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(off < 1e-6, "{name}: the truth's film differs by {off} Pa");
+        for p in &case.pads {
+            let loaded = |c: &arthro::diagnosis::measured::MeasuredCase| {
+                let q = c.pads.iter().find(|q| q.name == p.name).unwrap();
+                q.map.values.iter().filter(|v| **v > 0.0).count()
+            };
+            assert!(loaded(case) > 0, "{name}: pad {} reads nothing", p.name);
+            assert!(
+                loaded(&md.cases[name]) < loaded(case),
+                "{name}: no dead rows on pad {}",
+                p.name
+            );
+        }
+    }
+    let noisy = synthesize_fe(&model, &truth, &Truth::Null, &FeBlindOptions::default(), 3).unwrap();
+    let opts = DiagnosisOptions {
+        only: vec!["sensor_shift".into()],
+        ..DiagnosisOptions::default()
+    };
+    let d = diagnose(&model, &noisy, &opts).unwrap();
+    assert_eq!(d.cases.len(), 2);
+    assert!(d.cases.iter().all(|c| c.residual_map.len() == film.len()));
 }

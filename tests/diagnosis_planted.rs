@@ -134,3 +134,32 @@ fn small_blind_test_scores_and_reveals_only_afterwards() {
     assert!(r.top1 >= 0.75, "top-1 {}", r.top1);
     assert!(r.false_attribution <= 0.5);
 }
+
+/// The DEA truth reads a film of two pads (a Tekscan 4000) pad by pad at
+/// the nominal placement: the data hold one map per pad, check against
+/// the forward model's film, and without noise follow the model's own
+/// reading (the truth's DEA grid is finer, so not to the bit).
+#[test]
+fn synthesizes_a_film_of_two_pads() {
+    use arthro::diagnosis::forward::ForwardModel;
+    let c = knee_cases(
+        &(small_knee_study("two pads", 10.0, &[0]) + "sensor { model = tekscan_4000 }\n"),
+    );
+    let m = model(&c);
+    let film = m.film().clone();
+    assert_eq!(film.pads.len(), 2);
+    let data = synthesize(&c, &Truth::Null, (0.0, 0.0, 7), 0.25).unwrap();
+    data.check_against_film(m.case_names(), Some(&film))
+        .unwrap();
+    for (i, name) in m.case_names().iter().enumerate() {
+        let case = &data.cases[name];
+        assert!(case.map.is_none());
+        let read = case.film_values(&film).unwrap();
+        let base = m.predict(i, &Default::default()).unwrap().map;
+        for (pad, off) in film.pads.iter().zip(film.offsets()) {
+            let n = pad.grid.rows * pad.grid.cols;
+            let ccc = arthro::measure::sensor::ccc(&read[off..off + n], &base[off..off + n]);
+            assert!(ccc > 0.9, "{name}, pad {}: CCC {ccc}", pad.name);
+        }
+    }
+}

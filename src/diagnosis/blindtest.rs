@@ -31,13 +31,16 @@
 //! diagnoses with the model-form rule ([`DiagnosisOptions::model_form`]).
 
 use super::effects::{Augment, LIBRARY, SensorAdjust, effect};
-use super::forward::{ForwardModel, Observation, finish_readings, observation, raw_readings};
-use super::measured::{Measured, MeasuredCase, MeasuredMap, read_measured};
+use super::forward::{
+    ForwardModel, Observation, film_observation, film_readings_of, finish_readings,
+};
+use super::measured::{Measured, MeasuredCase, MeasuredMap, MeasuredPad, read_measured};
 use super::{DiagnosisError, DiagnosisOptions, diagnose};
 use crate::dea::knee::{KneeDeaAdjust, KneeDeaOptions, sample_geometry, solve_knee_dea};
 use crate::geometry::rng::SplitMix64;
+use crate::measure::film::Film;
 use crate::measure::sensor::{PressureField, SensorSpec};
-use crate::runner::knee::{KneeRecipe, default_sensor};
+use crate::runner::knee::{KneeMeasureRecipe, KneeRecipe};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -245,6 +248,29 @@ fn exact_readings(
         .values)
 }
 
+/// The truth's raw reading of every pad of `film` (nominal placement,
+/// before noise, threshold and saturation): the exact partial-sensel area
+/// average of `field` for a full-sensel average without misregistration,
+/// else `subsamples²` points of the field `at` per sensel seen through
+/// `sensor`.
+fn truth_readings(
+    film: &Film,
+    field: &PressureField,
+    at: &(dyn Fn(f64, f64) -> f64 + Sync),
+    sensor: &SensorAdjust,
+    subsamples: usize,
+    case: &str,
+) -> Result<Vec<f64>, DiagnosisError> {
+    if !reads_exact_average(sensor) {
+        return Ok(film_readings_of(at, film, sensor, &[], subsamples));
+    }
+    let mut raw = Vec::with_capacity(film.len());
+    for pad in &film.pads {
+        raw.extend(exact_readings(&pad.grid, field, case)?);
+    }
+    Ok(raw)
+}
+
 /// The noise generator of blind case `k` of a data set seeded `seed`.
 fn case_rng(seed: u64, k: usize) -> SplitMix64 {
     SplitMix64::new(seed ^ (k as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F))
@@ -264,6 +290,41 @@ fn one_grid_case(ob: Observation, spec: &SensorSpec) -> MeasuredCase {
             values: ob.map,
         }),
         pads: Vec::new(),
+        at: (1, 1),
+    }
+}
+
+/// A synthetic case's measurement on `film`: its scalars and each pad's
+/// map under the pad's name, unplaced (the study's nominal placement); a
+/// film of one pad as one grid.
+fn film_case(ob: Observation, film: &Film) -> MeasuredCase {
+    if let [pad] = film.pads.as_slice() {
+        return one_grid_case(ob, &pad.grid);
+    }
+    let pads = film
+        .pads
+        .iter()
+        .zip(film.offsets())
+        .map(|(pad, off)| {
+            let g = &pad.grid;
+            MeasuredPad {
+                name: pad.name.clone(),
+                map: MeasuredMap {
+                    rows: g.rows,
+                    cols: g.cols,
+                    pitch: g.pitch,
+                    origin: None,
+                    rotation: None,
+                    values: ob.map[off..off + g.rows * g.cols].to_vec(),
+                },
+                at: Default::default(),
+            }
+        })
+        .collect();
+    MeasuredCase {
+        scalars: ob.scalars,
+        map: None,
+        pads,
         at: (1, 1),
     }
 }
@@ -290,24 +351,17 @@ pub fn synthesize(
         let geo = sample_geometry(recipe, recipe.flexion_deg + a.flexion_offset_deg, &opts)
             .map_err(err)?;
         let sol = solve_knee_dea(&geo, recipe, &a.model, &opts).map_err(err)?;
-        let spec = recipe
-            .measure
-            .sensor
-            .clone()
-            .unwrap_or_else(|| default_sensor(&recipe.knee));
-        let mut raw = if reads_exact_average(&a.sensor) {
-            exact_readings(&spec, &sol.field, name)?
-        } else {
-            raw_readings(&sol, &spec, &a.sensor, 12)
-        };
+        let film = KneeMeasureRecipe::of(recipe).film();
+        let at = |x, y| sol.pressure_at(x, y);
+        let mut raw = truth_readings(&film, &sol.field, &at, &a.sensor, 12, name)?;
         let mut rng = case_rng(noise.2, k);
         for v in raw.iter_mut() {
             let (n1, n2) = (rng.next_normal(), rng.next_normal());
             *v += *v * noise.0 * n1 + noise.1 * n2;
         }
         finish_readings(&mut raw, &a.sensor);
-        let ob = observation(raw, &spec, geo.midline * 1e-3);
-        out.cases.insert(name.clone(), one_grid_case(ob, &spec));
+        let ob = film_observation(raw, &film, geo.midline * 1e-3);
+        out.cases.insert(name.clone(), film_case(ob, &film));
     }
     Ok(out)
 }
@@ -696,7 +750,8 @@ pub fn draw_fe_truth(seed: u64, b: usize, planted: &[(String, Vec<f64>)]) -> Tru
 }
 
 /// The measurement of a blind case from truth `fields` (one per case of
-/// `model`): the truth's sensor reading (`subsamples²` points per sensel;
+/// `model`) on every pad of the model's film at its nominal placement:
+/// the truth's sensor reading (`subsamples²` points per sensel;
 /// the exact partial-sensel area average of [`crate::measure::sensor::sense`]
 /// for a full-sensel average without misregistration), seeded noise, the
 /// out-of-library distortion, saturation and threshold.
@@ -707,7 +762,7 @@ pub fn synthesize_fe(
     opts: &FeBlindOptions,
     noise_seed: u64,
 ) -> Result<Measured, DiagnosisError> {
-    use super::forward::{FieldSampler, raw_readings_of};
+    use super::forward::FieldSampler;
     let mut sensor = match t {
         Truth::Library { effect: e, params } if SENSOR_EFFECTS.contains(&e.as_str()) => {
             effect(e)
@@ -720,27 +775,16 @@ pub fn synthesize_fe(
     if !matches!(t, Truth::Library { effect, .. } if effect == "sensor_averaging") {
         sensor.averaging = 0.0;
     }
-    // the truth's film simulation reads one grid
-    let spec = match model.film().pads.as_slice() {
-        [pad] => &pad.grid,
-        pads => {
-            return Err(DiagnosisError::Input(format!(
-                "the FE blind test simulates a film of one pad (the study's film has {})",
-                pads.len()
-            )));
-        }
-    };
+    // the truth's film: the study's pads at their nominal placement
+    let film = model.film();
     let mut out = Measured {
         file: String::new(),
         cases: BTreeMap::new(),
     };
     for (i, (name, field)) in model.case_names().iter().zip(fields).enumerate() {
-        let mut raw = if reads_exact_average(&sensor) {
-            exact_readings(spec, field, name)?
-        } else {
-            let f = FieldSampler::new(field.clone());
-            raw_readings_of(&|x, y| f.pressure_at(x, y), spec, &sensor, opts.subsamples)
-        };
+        let f = FieldSampler::new(field.clone());
+        let at = |x, y| f.pressure_at(x, y);
+        let mut raw = truth_readings(film, field, &at, &sensor, opts.subsamples, name)?;
         let mut rng = case_rng(noise_seed, i);
         for v in raw.iter_mut() {
             let (n1, n2) = (rng.next_normal(), rng.next_normal());
@@ -756,15 +800,20 @@ pub fn synthesize_fe(
                         *v *= (*v / 2e6).powf(value - 1.0);
                     }
                 }),
+                // two adjacent loaded rows of every pad read nothing
                 "dead_rows" => {
-                    let rows: Vec<usize> = (0..spec.rows)
-                        .filter(|&r| (0..spec.cols).any(|c| raw[r * spec.cols + c] > 0.2e6))
-                        .collect();
-                    if !rows.is_empty() {
-                        let r0 = rows[(*value as usize) % rows.len()];
-                        for r in [r0, (r0 + 1).min(spec.rows - 1)] {
-                            for c in 0..spec.cols {
-                                raw[r * spec.cols + c] = 0.0;
+                    for (pad, off) in film.pads.iter().zip(film.offsets()) {
+                        let spec = &pad.grid;
+                        let raw = &mut raw[off..off + spec.rows * spec.cols];
+                        let rows: Vec<usize> = (0..spec.rows)
+                            .filter(|&r| (0..spec.cols).any(|c| raw[r * spec.cols + c] > 0.2e6))
+                            .collect();
+                        if !rows.is_empty() {
+                            let r0 = rows[(*value as usize) % rows.len()];
+                            for r in [r0, (r0 + 1).min(spec.rows - 1)] {
+                                for c in 0..spec.cols {
+                                    raw[r * spec.cols + c] = 0.0;
+                                }
                             }
                         }
                     }
@@ -773,8 +822,8 @@ pub fn synthesize_fe(
             }
         }
         finish_readings(&mut raw, &sensor);
-        let ob = observation(raw, spec, model.landmarks(i).0);
-        out.cases.insert(name.clone(), one_grid_case(ob, spec));
+        let ob = film_observation(raw, film, model.landmarks(i).0);
+        out.cases.insert(name.clone(), film_case(ob, film));
     }
     Ok(out)
 }

@@ -151,8 +151,9 @@ pub fn calibrate(
         .into_iter()
         .map(|c| c.name)
         .collect();
+    let film = study_film(study);
     measured
-        .check_against(&all, sensor_grid(study))
+        .check_against_film(&all, film.as_ref())
         .map_err(|source| CalibrationError::Measured {
             name: name.clone(),
             source,
@@ -183,10 +184,11 @@ pub fn calibrate(
         });
     }
     if let Some(c) = cases.iter().find(|c| {
-        measured.cases[*c]
-            .map
-            .as_ref()
-            .is_some_and(|m| m.origin.is_some() || m.rotation.is_some())
+        let m = &measured.cases[*c];
+        m.map
+            .iter()
+            .chain(m.pads.iter().map(|p| &p.map))
+            .any(|m| m.origin.is_some() || m.rotation.is_some())
     }) {
         return Err(CalibrationError::Mismatch {
             name,
@@ -198,7 +200,9 @@ pub fn calibrate(
         });
     }
     if cal.objective == Objective::OneMinusCcc
-        && !cases.iter().any(|c| measured.cases[c].map.is_some())
+        && !cases
+            .iter()
+            .any(|c| measured.cases[c].map.is_some() || !measured.cases[c].pads.is_empty())
     {
         return Err(CalibrationError::Mismatch {
             name,
@@ -243,7 +247,7 @@ pub fn calibrate(
                 name: cal.name.clone(),
                 source,
             })?;
-        let o = outcome(cal, &report, &cases, measured)?;
+        let o = outcome(cal, &report, &cases, measured, film.as_ref())?;
         let e = Evaluation {
             params: x,
             objective: o.objective,
@@ -517,20 +521,15 @@ fn from_unit(low: f64, high: f64, u: f64) -> f64 {
     }
 }
 
-/// The sensor grid `(rows, cols, pitch)` of a knee study (the film every
-/// knee case reads), `None` for other studies.
-fn sensor_grid(study: &Study) -> Option<(usize, usize, f64)> {
+/// The film every knee case of `study` reads (its pads in the study's
+/// order), `None` for other studies.
+fn study_film(study: &Study) -> Option<crate::measure::film::Film> {
     let case = crate::study::expand(study)
         .ok()?
         .into_iter()
         .find(|c| c.specimen.kind == "synthetic_knee")?;
     let r = crate::runner::knee::knee_recipe(&case).ok()?;
-    let spec = r
-        .measure
-        .sensor
-        .clone()
-        .unwrap_or_else(|| crate::runner::knee::default_sensor(&r.knee));
-    Some((spec.rows, spec.cols, spec.pitch))
+    Some(crate::runner::knee::KneeMeasureRecipe::of(&r).film())
 }
 
 /// Score one evaluation's run against the measurements.
@@ -539,6 +538,7 @@ fn outcome(
     report: &runner::RunReport,
     cases: &[String],
     measured: &Measured,
+    film: Option<&crate::measure::film::Film>,
 ) -> Result<Outcome, CalibrationError> {
     let computed = report
         .counts()
@@ -583,25 +583,31 @@ fn outcome(
             r_case.push((model - v) / (v.abs() * n_scalars.sqrt()));
             values.push((name.clone(), k.clone(), model, v));
         }
-        if let Some(map) = &meas.map {
-            let payload = runner::knee::knee_payload(c, &report.products).ok_or_else(|| {
-                CalibrationError::Mismatch {
-                    name: cal.name.clone(),
-                    message: format!("case `{name}`: a map is measured but the model has no film"),
-                }
-            })?;
-            let model = &payload.sensor_map.values;
-            if model.len() != map.values.len() {
+        // the film's reading pad by pad (one grid: its map)
+        if meas.map.is_some() || !meas.pads.is_empty() {
+            let no_film = || CalibrationError::Mismatch {
+                name: cal.name.clone(),
+                message: format!("case `{name}`: a map is measured but the model has no film"),
+            };
+            let measured_map = film.and_then(|f| meas.film_values(f)).ok_or_else(no_film)?;
+            let payload = runner::knee::knee_payload(c, &report.products).ok_or_else(no_film)?;
+            let model: Vec<f64> = payload
+                .maps()
+                .iter()
+                .flat_map(|m| m.values.iter().copied())
+                .collect();
+            let map = &measured_map;
+            if model.len() != map.len() {
                 return Err(CalibrationError::Mismatch {
                     name: cal.name.clone(),
                     message: format!(
                         "case `{name}`: measured map has {} sensels, the model's film {}",
-                        map.values.len(),
+                        map.len(),
                         model.len()
                     ),
                 });
             }
-            let active: Vec<f64> = map.values.iter().copied().filter(|v| *v > 0.0).collect();
+            let active: Vec<f64> = map.iter().copied().filter(|v| *v > 0.0).collect();
             let n = active.len().max(1) as f64;
             // an empty film is scaled by 1 MPa (as the diagnosis does)
             let p_bar = if active.is_empty() {
@@ -610,12 +616,12 @@ fn outcome(
                 active.iter().sum::<f64>() / n
             };
             let mut ss = 0.0;
-            for (o, t) in model.iter().zip(&map.values) {
+            for (o, t) in model.iter().zip(map) {
                 let r = (o - t) / (p_bar * n.sqrt());
                 ss += r * r;
                 r_case.push(r);
             }
-            let ccc = sensor::ccc(model, &map.values);
+            let ccc = sensor::ccc(&model, map);
             cccs.push(ccc);
             values.push((name.clone(), "map_rms_residual".into(), ss.sqrt(), 0.0));
             values.push((name.clone(), "map_ccc".into(), ccc, 1.0));
