@@ -84,6 +84,7 @@ fn check_golden_with(
     for c in &report.cases {
         cases.insert(c.case.name.clone(), json!(c.metrics()));
     }
+    let warnings = warning_shapes(&report.warnings);
     let golden_path = root
         .join("golden")
         .join(format!("{}.json", golden_name.unwrap_or(&study.name)));
@@ -93,6 +94,7 @@ fn check_golden_with(
             "note": "Blessed with ARTHRO_BLESS=1 cargo test --release --test suite golden::. Values in SI (m, m2, Pa, N).",
             "only": only,
             "tolerances": {"relative": DEFAULT_RELATIVE, "absolute": DEFAULT_ABSOLUTE, "solve_relative": solve_relative, "solve_metrics": solve_metric_names, "exact": ["elements", "nodes", "cartilage_elements", "newton_iterations"]},
+            "warnings": warnings,
             "cases": cases,
         });
         std::fs::write(
@@ -160,11 +162,47 @@ fn check_golden_with(
             }
         }
     }
+    // the run's warnings (a solve stopped at its update limit, ...) are
+    // part of the result: a new or vanished one is a change to review
+    let want_warnings: Vec<String> = golden["warnings"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|w| w.as_str().map(str::to_string))
+                .collect()
+        })
+        .unwrap_or_default();
+    if warnings != want_warnings {
+        problems.push(format!("warnings {warnings:?}, golden {want_warnings:?}"));
+    }
     assert!(
         problems.is_empty(),
         "golden mismatches (re-bless if intended):\n{}",
         problems.join("\n")
     );
+}
+
+/// A run's warnings with their numbers replaced by `#` (the numbers are
+/// checked, within tolerance, as metrics; a warning's digits may differ in
+/// the last place on another platform).
+fn warning_shapes(warnings: &[String]) -> Vec<String> {
+    warnings
+        .iter()
+        .map(|w| {
+            w.split(' ')
+                .map(|t| {
+                    let core = t.trim_end_matches([',', ';', ':', '.']);
+                    if !core.is_empty() && core.parse::<f64>().is_ok() && core.contains(['e', '.'])
+                    {
+                        t.replacen(core, "#", 1)
+                    } else {
+                        t.to_string()
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect()
 }
 
 /// All 18 cases of the hip comparison, FE contact solved (coarse mesh).

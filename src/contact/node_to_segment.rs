@@ -247,6 +247,21 @@ impl NodeToSegment {
         self.multipliers.lock().map_or(0, |g| g.updates_at_end())
     }
 
+    /// A warning when the augmented Lagrangian stopped at its update limit
+    /// with the largest penetration `max_penetration` still above its gap
+    /// tolerance: the pressures are then the limit's, not converged ones.
+    pub fn update_limit_warning(&self, max_penetration: f64) -> Option<String> {
+        let aug = self.augmentation?;
+        (self.final_updates() >= aug.max_updates && max_penetration > aug.gap_tolerance).then(
+            || {
+                format!(
+                    "the augmented Lagrangian stopped at its limit of {} updates with a penetration of {:.2e} mm above the gap tolerance {:.2e} mm; the contact pressures near that node are not converged",
+                    aug.max_updates, max_penetration, aug.gap_tolerance
+                )
+            },
+        )
+    }
+
     /// Stiffness of one average contact node of the first pass, ε·mean(A_s)
     /// (force/length); the scale for [`GroundingSpring::automatic`].
     pub fn node_stiffness(&self) -> f64 {

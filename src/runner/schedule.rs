@@ -349,10 +349,30 @@ pub fn run_with(
     for (c, d) in results.iter_mut().zip(derived) {
         c.derived = d;
     }
+    let mut warnings = warnings.into_inner().unwrap_or_default();
+    warnings.extend(stage_warnings(&results));
     Ok(RunReport {
         cases: results,
         products,
-        warnings: warnings.into_inner().unwrap_or_default(),
+        warnings,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+/// The warnings stages wrote into their summaries (`"warnings": [...]`, for
+/// example a solve whose augmented Lagrangian stopped at its update limit),
+/// one line per case and stage, in case order; a cached result warns again.
+fn stage_warnings(results: &[CaseResult]) -> Vec<String> {
+    let mut out = Vec::new();
+    for c in results {
+        for st in &c.stages {
+            let Some(list) = st.summary.get("warnings").and_then(|w| w.as_array()) else {
+                continue;
+            };
+            for w in list.iter().filter_map(|w| w.as_str()) {
+                out.push(format!("warning: {} {}: {w}", c.case.name, st.stage.name()));
+            }
+        }
+    }
+    out
 }

@@ -412,6 +412,7 @@ pub fn solve_hip_fe(
             "newton_iterations": sol.history.iterations.len(),
             "load_steps": sol.history.steps.len(),
             "max_penetration_mm": first.max_penetration,
+            "warnings": pair.update_limit_warning(first.max_penetration).into_iter().collect::<Vec<_>>(),
             "unpaired_slave_nodes": first.slave.iter().filter(|n| n.master_face.is_none()).count(),
             "slave_nodes": first.slave.len(),
             "grounding_spring_residual_n": spring.residual_force(),

@@ -410,6 +410,7 @@ pub fn solve_knee(recipe: &KneeRecipe, progress: &Progress<'_>) -> Result<Produc
         "newton_iterations": sol.history.iterations.len(),
         "load_steps": sol.history.steps.len(),
         "augmentations_at_end": pair.final_updates(),
+        "warnings": pair.update_limit_warning(max_penetration).into_iter().collect::<Vec<_>>(),
         "max_penetration_mm": max_penetration,
         "max_nodal_pressure_mpa": max_nodal_pressure,
         "contact_passes": res.len(),
