@@ -2,7 +2,16 @@
 //! (`reference/peers.md`), the same problem near-incompressible
 //! (K = 1000 G = 13,600 MPa), the hip's SSM walking case (coarse, and at the
 //! paper's density on request) and one knee case, each solved through
-//! arthro's library API.
+//! arthro's library API. The indentation problems are the cases of
+//! `studies/bench_indentation.study` (penalty per current area, as the
+//! peers), or one setting changed from one of them (named below).
+//!
+//! CalculiX in the same run: for the public benchmark (`peers_20`,
+//! `peers_40`) the child process also writes the case's CalculiX deck (the
+//! one `arthro export --inp` writes) and runs `ccx` on it with as many
+//! threads as arthro has, and the table gives ccx's time, its answer and
+//! the time ratio ccx / arthro. `ARTHRO_BENCH_CCX=0` skips ccx; a missing
+//! `ccx` is reported and skipped.
 //!
 //! For each problem: Newton iterations, load increments tried, factorisations
 //! (and tangents re-assembled projected), time per phase (assembly, symbolic
@@ -30,8 +39,8 @@ const PROBLEMS: &[(&str, &str)] = &[
     ("peers_20", "peers' benchmark 20x20x4, nu = 0.49"),
     ("peers_40", "peers' benchmark 40x40x6, nu = 0.49"),
     (
-        "peers_40_current",
-        "peers' benchmark 40x40x6, penalty per current area (as the peers)",
+        "peers_40_reference",
+        "peers' benchmark 40x40x6, penalty per reference area (arthro's nominal pressure)",
     ),
     ("ni_20", "near-incompressible 20x20x4, K/G = 1000"),
     (
@@ -62,22 +71,42 @@ fn phases(h: &SolveHistory) -> Value {
     })
 }
 
+/// The problem of case `name` of the bundled benchmark study.
+fn bench_case(name: &str) -> Indentation {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let src = std::fs::read_to_string(format!("{root}/studies/bench_indentation.study")).unwrap();
+    let study = arthro::study::check_source(&src).expect("the study checks");
+    let case = arthro::study::expand(&study)
+        .expect("the study expands")
+        .into_iter()
+        .find(|c| c.name == name)
+        .unwrap_or_else(|| panic!("no case {name}"));
+    arthro::specimen::indentation::problem(&case).expect("an indentation case")
+}
+
+/// Problems solved by CalculiX too (the public benchmark).
+const CCX_PROBLEMS: &[&str] = &["peers_20", "peers_40"];
+
 fn indentation(name: &str) -> Value {
     let p = match name {
-        "peers_20" => Indentation::peers(20, 4),
-        "peers_40" => Indentation::peers(40, 6),
-        "peers_40_current" => Indentation {
-            penalty_area: PenaltyArea::Current,
-            ..Indentation::peers(40, 6)
+        "peers_20" => bench_case("peers20/quarter/push"),
+        "peers_40" => bench_case("peers40/quarter/push"),
+        "peers_40_reference" => Indentation {
+            penalty_area: PenaltyArea::Reference,
+            ..bench_case("peers40/quarter/push")
         },
-        "ni_20" => Indentation::near_incompressible(20, 4),
+        "ni_20" => bench_case("ni20/quarter/push"),
         "ni_20_plain" => Indentation {
             settings: arthro::fe::SolverSettings::default(),
             approach: None,
-            ..Indentation::near_incompressible(20, 4)
+            ..bench_case("ni20/quarter/push")
         },
-        "ni_40" => Indentation::near_incompressible(40, 6),
-        "ni_40x12" => Indentation::near_incompressible(40, 12),
+        "ni_40" => bench_case("ni40/quarter/push"),
+        "ni_40x12" => {
+            let mut p = bench_case("ni40/quarter/push");
+            p.elements[2] = 12;
+            p
+        }
         _ => unreachable!(),
     };
     let r = p.solve(None).expect("indentation solve");
@@ -92,7 +121,60 @@ fn indentation(name: &str) -> Value {
         "peak_pressure_mpa": r.peak_pressure,
         "facet_peak_pressure_mpa": r.facet_peak_pressure,
     });
+    let ccx_wanted = std::env::var("ARTHRO_BENCH_CCX").map_or(true, |v| v != "0");
+    if ccx_wanted && CCX_PROBLEMS.contains(&name) {
+        match calculix(&p) {
+            Ok(c) => {
+                v["ccx_ratio"] = json!(c["seconds"].as_f64().unwrap_or(f64::NAN) / r.seconds);
+                v["ccx"] = c;
+            }
+            Err(e) => eprintln!("{name}: ccx not run: {e}"),
+        }
+    }
     v
+}
+
+/// CalculiX on the problem's deck, with as many threads as arthro's pool:
+/// wall time, increments and answer.
+fn calculix(p: &Indentation) -> Result<Value, String> {
+    let threads = std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|t| t.parse::<usize>().ok())
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let dir = std::env::temp_dir().join(format!("arthro-bench-ccx-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let mut deck = Vec::new();
+    let read = p.write_ccx_deck(&mut deck).map_err(|e| e.to_string())?;
+    std::fs::write(dir.join("job.inp"), &deck).map_err(|e| e.to_string())?;
+    let t0 = Instant::now();
+    let out = Command::new("ccx")
+        .args(["-i", "job"])
+        .current_dir(&dir)
+        .env("OMP_NUM_THREADS", threads.to_string())
+        .env("CCX_NPROC_EQUATION_SOLVER", threads.to_string())
+        .output()
+        .map_err(|e| format!("ccx: {e}"))?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let log = String::from_utf8_lossy(&out.stdout).to_string();
+    let dat = std::fs::read_to_string(dir.join("job.dat")).unwrap_or_default();
+    let _ = std::fs::remove_dir_all(&dir);
+    if !out.status.success() || !log.contains("Job finished") {
+        return Err(format!("ccx failed: {}", log.lines().last().unwrap_or("")));
+    }
+    let r = read.read(&dat).map_err(|e| e.to_string())?;
+    let count = |what: &str, and: &str| {
+        log.lines()
+            .filter(|l| l.trim_start().starts_with(what) && l.contains(and))
+            .count()
+    };
+    Ok(json!({
+        "seconds": seconds,
+        "threads": threads,
+        "increment_attempts": count("increment ", "attempt"),
+        "iterations": count("iteration ", ""),
+        "indentation_mm": r.indentation,
+        "peak_pressure_mpa": r.peak_pressure,
+    }))
 }
 
 fn hip(study: &str) -> Value {
@@ -191,8 +273,20 @@ fn main() {
     let exe = std::env::current_exe().unwrap();
     let mut rows = Vec::new();
     println!(
-        "{:<17} {:>7} {:>5} {:>5} {:>5} {:>7} {:>6} {:>6} {:>6} {:>6} {:>6}  answer",
-        "problem", "eqs", "its", "incr", "fact", "time s", "asm", "factor", "solve", "ls", "MB"
+        "{:<18} {:>7} {:>5} {:>5} {:>5} {:>7} {:>6} {:>6} {:>6} {:>6} {:>6} {:>7} {:>6}  answer",
+        "problem",
+        "eqs",
+        "its",
+        "incr",
+        "fact",
+        "time s",
+        "asm",
+        "factor",
+        "solve",
+        "ls",
+        "MB",
+        "ccx s",
+        "ratio"
     );
     for name in &wanted {
         let Some((_, what)) = PROBLEMS.iter().find(|p| p.0 == name) else {
@@ -214,7 +308,7 @@ fn main() {
         };
         let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
         println!(
-            "{:<17} {:>7} {:>5} {:>5} {:>5} {:>7.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.0}  {}",
+            "{:<18} {:>7} {:>5} {:>5} {:>5} {:>7.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.0} {:>7} {:>6}  {}{}",
             name,
             v["equations"]
                 .as_u64()
@@ -232,7 +326,24 @@ fn main() {
             f("t_solve"),
             f("t_line_search"),
             f("peak_memory_mb"),
-            v["answer"]
+            v["ccx"]["seconds"]
+                .as_f64()
+                .map_or("-".into(), |t| format!("{t:.1}")),
+            v["ccx_ratio"]
+                .as_f64()
+                .map_or("-".into(), |t| format!("{t:.1}")),
+            v["answer"],
+            if v["ccx"].is_object() {
+                format!(
+                    " ccx: δ {:.4} mm, peak {:.2} MPa, {} iterations in {} increment attempts",
+                    v["ccx"]["indentation_mm"].as_f64().unwrap_or(f64::NAN),
+                    v["ccx"]["peak_pressure_mpa"].as_f64().unwrap_or(f64::NAN),
+                    v["ccx"]["iterations"],
+                    v["ccx"]["increment_attempts"]
+                )
+            } else {
+                String::new()
+            }
         );
         let mut row = v.clone();
         row["problem"] = json!(name);

@@ -233,10 +233,16 @@ impl Tree {
     }
 }
 
-/// Whether `a` and `b` are a folder's `mod.rs` and a file directly in it.
+/// Whether `a` and `b` are a module and a child module of it: a folder's
+/// `mod.rs` and a file directly in it, or (the other layout of the same
+/// tree) `name.rs` and a file directly in the folder `name/`.
 fn family(a: &Path, b: &Path) -> bool {
     let is_mod = |p: &Path| p.file_name().is_some_and(|n| n == "mod.rs");
-    (is_mod(a) && b.parent() == a.parent()) || (is_mod(b) && a.parent() == b.parent())
+    let parent_of = |p: &Path, c: &Path| !is_mod(p) && c.parent() == Some(&p.with_extension(""));
+    (is_mod(a) && b.parent() == a.parent())
+        || (is_mod(b) && a.parent() == b.parent())
+        || parent_of(a, b)
+        || parent_of(b, a)
 }
 
 /// Every file's imports (family arrows removed) and the stripped sources.

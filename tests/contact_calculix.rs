@@ -61,21 +61,6 @@ use arthro::fe::{Contribution, Formulation, Material, Model, SolverSettings, sol
 use arthro::runner::export::hip_ccx_deck;
 use common::*;
 
-fn ccx_available() -> bool {
-    let found = Command::new("ccx").arg("-v").output().is_ok();
-    if !found {
-        if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
-            panic!(
-                "CalculiX `ccx` not found on PATH but CI=true: install it with `apt-get install -y calculix-ccx`"
-            );
-        }
-        eprintln!(
-            "SKIP: CalculiX `ccx` not found on PATH; install calculix-ccx to run this cross-check"
-        );
-    }
-    found
-}
-
 /// ccx results mapped to 0-based model nodes.
 struct CcxOut {
     u: Vec<[f64; 3]>,

@@ -68,7 +68,20 @@ fn study_for(block: &str, kind: &str) -> String {
          variant v = constant_thickness\n\
          load l = walking { magnitude = 238 %BW, direction = (0, 0, 1) }\n"
         .to_string();
+    let indentation = |variant: &str| {
+        format!(
+            "study s {{}}\n\
+             material c = neo_hookean {{ G = 13.6 MPa, K = 675.5 MPa }}\n\
+             material other = neo_hookean {{ G = 2 MPa, K = 20 MPa }}\n\
+             specimen x = indentation {{ radius = 25 mm, thickness = 1.5 mm, width = 24 mm, elements = 4, layers = 2, cartilage = c }}\n\
+             variant v = {variant}\n\
+             load l = indentation {{ force = 2000 N }}\n\
+             solver {{ penalty = 2000 MPa/mm }}\n"
+        )
+    };
     match (block, kind) {
+        ("specimen", "indentation") | ("load", "indentation") => indentation("quarter_model"),
+        ("variant", "quarter_model" | "full_model") => indentation(kind),
         // a custom film, so that every pad field is read
         ("sensor" | "pad", _) => {
             knee("intact")

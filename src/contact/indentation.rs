@@ -17,6 +17,9 @@
 
 use serde::{Deserialize, Serialize};
 
+mod inp;
+pub use inp::{CcxIndentationDeck, CcxIndentationResult, GROUNDING_STIFFNESS};
+
 use super::{
     Augmentation, ContactError, ContactParameters, GroundingSpring, Penalty, PenaltyArea,
     RigidSphere,
@@ -57,6 +60,8 @@ pub struct Indentation {
     pub penalty_area: PenaltyArea,
     /// Augmented-Lagrangian gap tolerance (None: pure penalty).
     pub gap_tolerance: Option<f64>,
+    /// Most multiplier updates of the augmented Lagrangian.
+    pub max_augmentations: usize,
     /// Newton settings (their `approach` is replaced by the one below).
     pub settings: SolverSettings,
     /// Indentation control of the start (None: force control throughout).
@@ -83,6 +88,7 @@ impl Indentation {
             penalty: 2000.0,
             penalty_area: PenaltyArea::Reference,
             gap_tolerance: None,
+            max_augmentations: 50,
             settings: Self::newton(),
             approach: Some(Approach {
                 body: 0,
@@ -201,7 +207,7 @@ impl Indentation {
             penalty: Penalty::Value(self.penalty),
             augmentation: self.gap_tolerance.map(|t| Augmentation {
                 gap_tolerance: t,
-                max_updates: 50,
+                max_updates: self.max_augmentations,
             }),
             penalty_area: self.penalty_area,
             ..ContactParameters::default()

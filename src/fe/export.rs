@@ -73,6 +73,11 @@ pub enum IncompressibleElement {
     /// near-incompressibility) with the same nodes and faces, though it
     /// stays stiffer than Q1/P0 on a nearly incompressible layer.
     C3D8I,
+    /// C3D8R, reduced (one-point) integration with hourglass control: free
+    /// of volumetric locking like the mean-dilatation hex, the element the
+    /// peers' CalculiX run of the indentation benchmark used
+    /// (`reference/peers.md`).
+    C3D8R,
 }
 
 impl Default for InpOptions {
@@ -169,6 +174,7 @@ pub(crate) fn write_inp_sections(
         let mean_dilatation = blk.formulation == super::model::Formulation::MeanDilatation;
         let kind = match opt.mean_dilatation_element {
             IncompressibleElement::C3D8I if mean_dilatation => "C3D8I",
+            IncompressibleElement::C3D8R if mean_dilatation => "C3D8R",
             _ => "C3D8",
         };
         writeln!(out, "*ELEMENT, TYPE={kind}, ELSET=B{bi}").map_err(io)?;

@@ -220,6 +220,30 @@ pub const METRICS: &[MetricSpec] = &[
         "anterior (+) / posterior (-) position of the pressure-weighted contact centroid",
     ),
     m(
+        "indentation",
+        D::LENGTH,
+        Stage::Solve,
+        "indentation: travel of the rigid sphere from first contact",
+    ),
+    m(
+        "facet_contact_area",
+        D::AREA,
+        Stage::Solve,
+        "indentation: current area of the top faces' Gauss points in contact (the peers' facet-based area)",
+    ),
+    m(
+        "facet_peak_pressure",
+        D::PRESSURE,
+        Stage::Solve,
+        "indentation: largest face-average contact pressure (mean of a face's nodal pressures)",
+    ),
+    m(
+        "max_penetration",
+        D::LENGTH,
+        Stage::Solve,
+        "indentation: largest penetration of a layer node into the sphere",
+    ),
+    m(
         "applied_force",
         D::FORCE,
         Stage::Solve,
@@ -388,7 +412,16 @@ pub fn unavailable(metric: &str, specimen_kind: &str, dea: bool) -> Option<&'sta
         "apparent_stiffness",
         "max_volume_change",
     ];
+    const INDENTATION: &[&str] = &[
+        "indentation",
+        "facet_contact_area",
+        "facet_peak_pressure",
+        "max_penetration",
+    ];
     let spec = metric_spec_stage(metric)?;
+    if specimen_kind != "indentation" && INDENTATION.contains(&metric) {
+        return Some("is an indentation metric");
+    }
     if specimen_kind != "synthetic_knee" && KNEE_ONLY.contains(&metric) {
         return Some("is a knee metric");
     }
@@ -404,6 +437,13 @@ pub fn unavailable(metric: &str, specimen_kind: &str, dea: bool) -> Option<&'sta
         }
         "synthetic_hip" | "surface_hip" if BLOCK.contains(&metric) => {
             Some("is a block-compression metric")
+        }
+        "indentation" if matches!(spec, Stage::Geometry | Stage::Mesh) => {
+            Some("is not reported: the indentation solve meshes its layer itself")
+        }
+        "indentation" if BLOCK.contains(&metric) => Some("is a block-compression metric"),
+        "indentation" if matches!(metric, "mean_pressure" | "contact_ap" | "applied_force") => {
+            Some("is not reported by the indentation solve")
         }
         "layered_block" if spec == Stage::Geometry => Some("is a hip geometry metric"),
         "layered_block" if CONTACT.contains(&metric) => {

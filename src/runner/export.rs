@@ -160,7 +160,9 @@ pub const HIP_CCX_PENALTY_FACTOR: f64 = 10.0;
 /// Write the FE model of every selected case that has one as a CalculiX
 /// `.inp` deck (`<case name with / as _>.inp`): layered blocks as they are
 /// solved, hip FE cases as [`hip_ccx_deck`] (cartilage as C3D8I, ccx's
-/// closest brick to arthro's mean-dilatation hex). Returns the files and
+/// closest brick to arthro's mean-dilatation hex), indentation cases with
+/// the sphere as a meshed rigid cap
+/// ([`Indentation::write_ccx_deck`](crate::contact::indentation::Indentation::write_ccx_deck)). Returns the files and
 /// the cases skipped with the reason.
 pub fn export_inp(
     study: &Study,
@@ -172,6 +174,21 @@ pub fn export_inp(
     let mut written = Vec::new();
     let mut skipped = Vec::new();
     for c in &report.cases {
+        if c.case.specimen.kind == "indentation" {
+            // meshed by the deck itself (the solve builds its layer too)
+            let mut buf = Vec::new();
+            match crate::specimen::indentation::problem(&c.case)
+                .and_then(|p| p.write_ccx_deck(&mut buf).map_err(|e| e.to_string()))
+            {
+                Ok(_) => written.push(write_whole(
+                    dir,
+                    &format!("{}.inp", c.case.name.replace('/', "_")),
+                    &buf,
+                )?),
+                Err(why) => skipped.push((c.case.name.clone(), why)),
+            }
+            continue;
+        }
         let hex = match case_mesh(&report, c)? {
             Some(h) => h,
             None => {

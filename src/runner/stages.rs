@@ -60,8 +60,15 @@ impl super::Pipeline for StandardPipeline {
                 reason: format!("no specimen implements kind `{}`", case.specimen.kind),
             }];
         };
+        let foreign = (!s.reads_contact_settings())
+            .then(|| specimen::contact_settings_written(case))
+            .flatten();
         s.plan(case)
             .into_iter()
+            .map(|step| match (step, &foreign) {
+                (Ok(r), Some(why)) if r.stage == Stage::Solve => Err((r.stage, why.clone())),
+                (step, _) => step,
+            })
             .map(|step| match step {
                 Ok(mut r) => {
                     if let Some(o) = r.params.as_object_mut() {

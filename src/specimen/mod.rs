@@ -17,6 +17,7 @@
 
 pub mod block;
 pub mod hip;
+pub mod indentation;
 pub mod knee;
 pub mod surface_hip;
 
@@ -106,6 +107,40 @@ pub trait Specimen: Sync {
     fn compare(&self, cases: &[(&Case, Option<&[u8]>)]) -> Vec<Metrics> {
         vec![Metrics::new(); cases.len()]
     }
+
+    /// Whether its solve reads the `solver` block's contact settings
+    /// (`penalty`, `penalty_area`, `augmentation`); a specimen that does not
+    /// refuses a case that sets them ([`contact_settings_written`]). The
+    /// default: it does not (it chooses its own contact).
+    fn reads_contact_settings(&self) -> bool {
+        false
+    }
+}
+
+/// Why a case whose specimen chooses its own contact cannot be solved as
+/// written: the `solver` contact settings it sets other than their
+/// defaults (`None`: it sets none).
+pub fn contact_settings_written(case: &Case) -> Option<String> {
+    let s = &case.inputs.solver;
+    let mut set = Vec::new();
+    if s.penalty.is_some() {
+        set.push("`penalty`");
+    }
+    if s.penalty_area != crate::contact::PenaltyArea::Reference {
+        set.push("`penalty_area`");
+    }
+    if !s.augmentation {
+        set.push("`augmentation`");
+    }
+    (!set.is_empty()).then(|| {
+        format!(
+            "`solver` sets {}: only `indentation` specimens read the contact settings; a `{}` \
+             chooses its own penalty and augmented Lagrangian (remove them, or solve an \
+             `indentation` specimen)",
+            set.join(", "),
+            case.specimen.kind
+        )
+    })
 }
 
 /// Every specimen kind arthro computes.
@@ -115,6 +150,7 @@ pub fn all() -> &'static [&'static dyn Specimen] {
         &block::LayeredBlockSpecimen,
         &knee::SyntheticKneeSpecimen,
         &surface_hip::SurfaceHipSpecimen,
+        &indentation::IndentationSpecimen,
     ]
 }
 
@@ -237,6 +273,25 @@ pub fn fe_block(
                 bulk_modulus: k,
             },
             Formulation::MeanDilatation,
+        ),
+        MaterialLaw::NeoHookeanWith {
+            g,
+            k,
+            uncoupled,
+            formulation,
+        } => (
+            if uncoupled {
+                Material::NeoHookeanUncoupled {
+                    shear_modulus: g,
+                    bulk_modulus: k,
+                }
+            } else {
+                Material::NeoHookean {
+                    bulk_modulus: k,
+                    shear_modulus: g,
+                }
+            },
+            formulation,
         ),
         MaterialLaw::Elastic { e, nu } => (
             Material::StVenantKirchhoff {

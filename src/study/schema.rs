@@ -458,6 +458,37 @@ const PIN_FIELDS: &[FieldSpec] = &[
     choice("material", &["steel", "rigid"], "steel"),
 ];
 
+/// Largest element count along a side of an indentation layer.
+pub const MAX_INDENTATION_ELEMENTS: f64 = 400.0;
+
+/// Largest element count through an indentation layer's thickness.
+pub const MAX_INDENTATION_LAYERS: f64 = 64.0;
+
+/// A rigid sphere pressed into a layer bonded to a rigid base
+/// (`crate::contact::indentation`): the contact benchmark of the peers.
+const INDENTATION_FIELDS: &[FieldSpec] = &[
+    req("radius", Number(D::LENGTH)),
+    req("thickness", Number(D::LENGTH)),
+    // the full layer's side; the quarter model meshes half of it each way
+    req("width", Number(D::LENGTH)),
+    req("elements", Integer).within(
+        1.0,
+        MAX_INDENTATION_ELEMENTS,
+        "elements along each side of the meshed part of the layer (the quarter of a `quarter_model`)",
+    ),
+    req("layers", Integer).within(
+        1.0,
+        MAX_INDENTATION_LAYERS,
+        "elements through the layer's thickness",
+    ),
+    def("gap", Number(D::LENGTH), 0.1e-3).within(
+        0.0,
+        10e-3,
+        "the sphere's start above the layer (closed geometrically before the solve; 0.1 mm by default)",
+    ),
+    req("cartilage", MaterialRef),
+];
+
 /// Every block the language knows.
 pub const BLOCKS: &[BlockSpec] = &[
     BlockSpec {
@@ -508,6 +539,11 @@ pub const BLOCKS: &[BlockSpec] = &[
                 doc: "a real hip from segmented cartilage: one closed surface per layer (STL, VTK or OBJ)",
                 fields: SURFACE_HIP_FIELDS,
             },
+            KindSpec {
+                name: "indentation",
+                doc: "a rigid sphere pressed into a cartilage layer bonded to a rigid base, frictionless",
+                fields: INDENTATION_FIELDS,
+            },
         ],
     },
     BlockSpec {
@@ -523,6 +559,10 @@ pub const BLOCKS: &[BlockSpec] = &[
                     opt("K", Number(D::PRESSURE)),
                     opt("nu", Number(D::NONE)),
                     opt("incompressible", Flag),
+                    // unwritten: uncoupled on mean-dilatation hexes for
+                    // `incompressible`, else coupled on displacement hexes
+                    opt("law", Choice(&["uncoupled", "coupled"])),
+                    opt("formulation", Choice(&["mean_dilatation", "displacement"])),
                 ],
             },
             KindSpec {
@@ -580,6 +620,16 @@ pub const BLOCKS: &[BlockSpec] = &[
             KindSpec {
                 name: "confined",
                 doc: "block compression with lateral faces held in their normal direction",
+                fields: &[],
+            },
+            KindSpec {
+                name: "quarter_model",
+                doc: "indentation: one quarter of the layer, symmetry planes x = 0 and y = 0",
+                fields: &[],
+            },
+            KindSpec {
+                name: "full_model",
+                doc: "indentation: the whole layer",
                 fields: &[],
             },
             KindSpec {
@@ -643,6 +693,11 @@ pub const BLOCKS: &[BlockSpec] = &[
                 ],
             },
             KindSpec {
+                name: "indentation",
+                doc: "indentation: the force on the rigid sphere (force control)",
+                fields: &[req("force", Number(D::FORCE))],
+            },
+            KindSpec {
                 name: "compression",
                 doc: "block compression: a top displacement, a nominal strain or a top pressure",
                 fields: &[
@@ -681,6 +736,11 @@ pub const BLOCKS: &[BlockSpec] = &[
                 def("load_steps", Integer, 1.0),
                 def("gap_tolerance", Number(D::LENGTH), 1e-6),
                 def("pressure_threshold", Number(D::PRESSURE), 0.1e6),
+                // contact settings, read by `indentation` specimens (the hip
+                // and knee choose their own: 10 E/h, augmented)
+                opt("penalty", Number(D::PENALTY)),
+                choice("penalty_area", &["reference", "current"], "reference"),
+                choice("augmentation", &["on", "off"], "on"),
             ],
         }],
     },
@@ -769,6 +829,7 @@ pub fn applies_to(keyword: &str, kind: &str) -> &'static [&'static str] {
         ("variant", "intact" | "defect" | "graft" | "pin") | ("load", "axial") => {
             &["synthetic_knee"]
         }
+        ("variant", "quarter_model" | "full_model") | ("load", "indentation") => &["indentation"],
         ("variant", _) | ("load", _) => &["synthetic_hip", "surface_hip"],
         _ => &[],
     }

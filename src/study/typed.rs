@@ -27,6 +27,9 @@ use crate::geometry::variant::Variant as HipModel;
 use crate::measure::film::{Side as PadSide, TekscanModel};
 use serde::{Deserialize, Serialize};
 
+mod indentation;
+pub use indentation::IndentationLayer;
+
 /// Why an entity could not be read into its typed value (after `check`
 /// this means the model and the schema disagree: a defect of arthro).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -202,6 +205,8 @@ pub enum Specimen {
     SyntheticKnee(SyntheticKnee),
     /// `surface_hip`.
     SurfaceHip(Box<SurfaceHip>),
+    /// `indentation`.
+    Indentation(IndentationLayer),
 }
 
 impl Specimen {
@@ -267,6 +272,7 @@ impl Specimen {
                 placement_gap: r.length("placement_gap")?,
             }),
             "surface_hip" => Specimen::SurfaceHip(Box::new(SurfaceHip::build(&r, materials)?)),
+            "indentation" => Specimen::Indentation(indentation::layer(&r, materials)?),
             other => return Err(r.error(format!("no typed model for specimen kind `{other}`"))),
         })
     }
@@ -278,6 +284,7 @@ impl Specimen {
             Specimen::LayeredBlock(_) => "layered_block",
             Specimen::SyntheticKnee(_) => "synthetic_knee",
             Specimen::SurfaceHip(_) => "surface_hip",
+            Specimen::Indentation(_) => "indentation",
         }
     }
 }
@@ -472,13 +479,25 @@ pub enum MaterialLaw {
         /// Bulk modulus, MPa.
         k: f64,
     },
-    /// Nearly incompressible neo-Hookean: uncoupled, penalty bulk modulus
-    /// K = 1000 G, mean-dilatation elements.
+    /// Uncoupled neo-Hookean on mean-dilatation elements (`incompressible`:
+    /// penalty bulk modulus K = 1000 G).
     NeoHookeanIncompressible {
         /// Shear modulus, MPa.
         g: f64,
         /// Penalty bulk modulus, MPa.
         k: f64,
+    },
+    /// Neo-Hookean whose `law` and `formulation` the study chose in a
+    /// combination other than the two above.
+    NeoHookeanWith {
+        /// Shear modulus, MPa.
+        g: f64,
+        /// Bulk modulus, MPa.
+        k: f64,
+        /// Uncoupled (deviatoric/volumetric split) strain energy.
+        uncoupled: bool,
+        /// Element formulation.
+        formulation: crate::fe::Formulation,
     },
     /// St Venant–Kirchhoff.
     Elastic {
@@ -500,23 +519,7 @@ impl MaterialLaw {
     pub fn build(m: &Entity) -> Result<MaterialLaw, ModelError> {
         let r = Reader::new("material", m)?;
         Ok(match m.kind.as_str() {
-            "neo_hookean" => {
-                let g = r.req(r.pressure("G")?, "G")?;
-                if r.flag("incompressible")? {
-                    MaterialLaw::NeoHookeanIncompressible {
-                        g,
-                        k: INCOMPRESSIBLE_BULK_RATIO * g,
-                    }
-                } else if let Some(k) = r.pressure("K")? {
-                    MaterialLaw::NeoHookean { g, k }
-                } else {
-                    let nu = r.req(r.ratio("nu")?, "K, nu or incompressible")?;
-                    MaterialLaw::NeoHookean {
-                        g,
-                        k: 2.0 * g * (1.0 + nu) / (3.0 * (1.0 - 2.0 * nu)),
-                    }
-                }
-            }
+            "neo_hookean" => indentation::neo_hookean(&r)?,
             "elastic" => MaterialLaw::Elastic {
                 e: r.req(r.pressure("E")?, "E")?,
                 nu: r.req(r.ratio("nu")?, "nu")?,
@@ -546,6 +549,12 @@ pub enum Variant {
     },
     /// A knee, intact (`None`) or with a drilled hole.
     Knee(Option<KneeHole>),
+    /// The indentation layer, a quarter (symmetry planes x = 0, y = 0) or
+    /// all of it.
+    Indentation {
+        /// Quarter model.
+        quarter: bool,
+    },
 }
 
 /// A drilled hole in a knee's femoral condyle, mm and deg.
@@ -625,6 +634,8 @@ impl Variant {
             "conchoid" => hip(HipModel::Conchoid),
             "unconfined" => Ok(Variant::Block { confined: false }),
             "confined" => Ok(Variant::Block { confined: true }),
+            "quarter_model" => Ok(Variant::Indentation { quarter: true }),
+            "full_model" => Ok(Variant::Indentation { quarter: false }),
             "intact" => Ok(Variant::Knee(None)),
             "defect" => hole(KneeFill::Empty),
             "graft" => hole(KneeFill::Graft {
@@ -670,6 +681,11 @@ pub enum Load {
     },
     /// Block compression (`compression`).
     Compression(Compression),
+    /// The force on an indenter (`indentation`), N.
+    Indentation {
+        /// Total force (full model), N.
+        force: f64,
+    },
 }
 
 /// How a block is compressed.
@@ -725,6 +741,9 @@ impl Load {
                 flexion_deg: r.req(r.angle_deg("flexion")?, "flexion")?,
                 varus_valgus_deg: r.req(r.angle_deg("varus_valgus")?, "varus_valgus")?,
                 flexion_axis_deg: r.req(r.angle_deg("flexion_axis")?, "flexion_axis")?,
+            }),
+            "indentation" => Ok(Load::Indentation {
+                force: r.req(r.force("force")?, "force")?,
             }),
             "compression" => Ok(Load::Compression(
                 if let Some(d) = r.length("displacement")? {
@@ -791,6 +810,12 @@ pub struct Solver {
     pub gap_tolerance: f64,
     /// Contact threshold for areas and mean pressures, MPa.
     pub pressure_threshold: f64,
+    /// Contact penalty ε, MPa/mm (`None`: the specimen's own choice).
+    pub penalty: Option<f64>,
+    /// The area the penalty traction acts on.
+    pub penalty_area: crate::contact::PenaltyArea,
+    /// Augmented Lagrangian to `gap_tolerance` (else pure penalty).
+    pub augmentation: bool,
 }
 
 impl Solver {
@@ -807,6 +832,12 @@ impl Solver {
             load_steps: r.req(r.integer("load_steps")?, "load_steps")? as usize,
             gap_tolerance: r.req(r.length("gap_tolerance")?, "gap_tolerance")?,
             pressure_threshold: r.req(r.pressure("pressure_threshold")?, "pressure_threshold")?,
+            penalty: r.si("penalty", Dimension::PENALTY)?.map(solver::penalty),
+            penalty_area: match r.choice("penalty_area")? {
+                "current" => crate::contact::PenaltyArea::Current,
+                _ => crate::contact::PenaltyArea::Reference,
+            },
+            augmentation: r.choice("augmentation")? == "on",
         })
     }
 }

@@ -37,6 +37,8 @@ impl Dimension {
     pub const ANGLE: Dimension = Dimension::new(0, 0, 1);
     /// Stiffness (N/m).
     pub const STIFFNESS: Dimension = Dimension::new(-1, 1, 0);
+    /// A contact penalty: pressure per unit penetration (Pa/m).
+    pub const PENALTY: Dimension = Dimension::new(-3, 1, 0);
 
     /// A dimension from its exponents.
     pub const fn new(length: i8, force: i8, angle: i8) -> Self {
@@ -75,6 +77,7 @@ impl Dimension {
             Dimension::PRESSURE => "a pressure".into(),
             Dimension::ANGLE => "an angle".into(),
             Dimension::STIFFNESS => "a stiffness".into(),
+            Dimension::PENALTY => "a contact penalty (pressure per length)".into(),
             d => format!("m^{} N^{} rad^{}", d.length, d.force, d.angle),
         }
     }
@@ -88,6 +91,7 @@ impl Dimension {
             Dimension::FORCE => "N, kN, %BW",
             Dimension::PRESSURE => "Pa, kPa, MPa, GPa",
             Dimension::ANGLE => "deg, rad",
+            Dimension::PENALTY => "MPa/mm, N/mm3, Pa/m",
             _ => "SI units",
         }
     }
@@ -101,6 +105,7 @@ impl Dimension {
             Dimension::PRESSURE => ("MPa", 1e-6),
             Dimension::ANGLE => ("deg", 180.0 / std::f64::consts::PI),
             Dimension::STIFFNESS => ("N/mm", 1e-3),
+            Dimension::PENALTY => ("MPa/mm", 1e-9),
             _ => ("", 1.0),
         }
     }
@@ -146,6 +151,10 @@ const UNITS: &[(&str, Dimension, Scale)] = &[
         Dimension::ANGLE,
         Scale::Factor(std::f64::consts::PI / 180.0),
     ),
+    ("Pa/m", Dimension::PENALTY, Scale::Pow10(0)),
+    ("MPa/mm", Dimension::PENALTY, Scale::Pow10(9)),
+    ("N/mm3", Dimension::PENALTY, Scale::Pow10(9)),
+    ("N/mm^3", Dimension::PENALTY, Scale::Pow10(9)),
     ("%", Dimension::NONE, Scale::Pow10(-2)),
     ("%BW", Dimension::FORCE, Scale::BodyWeight),
 ];
@@ -305,6 +314,11 @@ pub mod solver {
     /// A pressure or modulus: Pa → MPa.
     pub fn pressure(pa: f64) -> f64 {
         pa * 1e-6
+    }
+
+    /// A contact penalty: Pa/m → MPa/mm.
+    pub fn penalty(pa_per_m: f64) -> f64 {
+        pa_per_m / 1e9
     }
 
     /// An angle: rad → deg.

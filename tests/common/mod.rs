@@ -162,3 +162,21 @@ pub fn block_nodes(
         .flat_map(|b| b.elements.iter().flatten().copied())
         .collect()
 }
+
+/// Whether CalculiX's `ccx` is on PATH. Missing under `CI=true` (CI
+/// installs it, see `.ci/run`) it panics; otherwise it prints a skip
+/// notice and the caller returns.
+pub fn ccx_available() -> bool {
+    let found = std::process::Command::new("ccx").arg("-v").output().is_ok();
+    if !found {
+        if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
+            panic!(
+                "CalculiX `ccx` not found on PATH but CI=true: install it with `apt-get install -y calculix-ccx`"
+            );
+        }
+        eprintln!(
+            "SKIP: CalculiX `ccx` not found on PATH; install calculix-ccx to run this cross-check"
+        );
+    }
+    found
+}

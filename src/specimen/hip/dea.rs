@@ -45,9 +45,9 @@ pub fn dea_recipe(
     force: [f64; 3],
 ) -> Result<HipSolveRecipe, String> {
     let modulus = match *law {
-        MaterialLaw::NeoHookean { g, k } | MaterialLaw::NeoHookeanIncompressible { g, k } => {
-            crate::dea::constrained_modulus(k, g)
-        }
+        MaterialLaw::NeoHookean { g, k }
+        | MaterialLaw::NeoHookeanIncompressible { g, k }
+        | MaterialLaw::NeoHookeanWith { g, k, .. } => crate::dea::constrained_modulus(k, g),
         MaterialLaw::Elastic { e, nu } => e * (1.0 - nu) / ((1.0 + nu) * (1.0 - 2.0 * nu)),
         MaterialLaw::Rigid => return Err("DEA needs a deformable cartilage material".into()),
     };
