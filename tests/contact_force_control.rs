@@ -34,6 +34,7 @@
 
 use crate::common;
 
+use arthro::contact::indentation::Indentation;
 use arthro::contact::{
     Augmentation, ContactParameters, GroundingSpring, NodeToSegment, Penalty, RigidSphere, Side,
 };
@@ -49,35 +50,15 @@ const H: f64 = 1.5;
 const GAP0: f64 = 0.1;
 const LOAD: f64 = 500.0;
 
-fn layer() -> (Model, Vec<(usize, usize, usize)>, Vec<usize>) {
-    let mesh = tensor_mesh(
-        &uniform(0.0, 12.0, 20),
-        &uniform(0.0, 12.0, 20),
-        &uniform(0.0, H, 4),
-    );
-    let mut m = Model::default();
-    add_block(
-        &mut m,
-        &mesh,
-        "cartilage",
-        Material::NeoHookeanUncoupled {
-            shear_modulus: 13.6,
-            bulk_modulus: 675.5,
-        },
-        Formulation::MeanDilatation,
-    );
-    let base = mesh.nodes_where(2, 0.0);
-    for &b in &base {
-        m.fix_node(b);
-    }
-    for k in mesh.nodes_where(0, 0.0) {
-        prescribe(&mut m, k, 0, 0.0);
-    }
-    for k in mesh.nodes_where(1, 0.0) {
-        prescribe(&mut m, k, 1, 0.0);
-    }
-    let faces = top_faces(&mesh, 0, 0);
-    (m, faces, base)
+/// The peers' 20 × 20 × 4 quarter model as the library builds it
+/// ([`Indentation::model`]): the layer, its top faces and the sphere's
+/// centre node, tied to rigid body 0 that carries the quarter's 500 N,
+/// `GAP0` above the layer.
+fn layer() -> (Model, Vec<(usize, usize, usize)>, usize) {
+    let p = Indentation::peers(20, 4);
+    assert_eq!((p.radius, p.thickness, p.gap), (R, H, GAP0));
+    assert_eq!(p.force / p.copies(), LOAD);
+    p.model().unwrap()
 }
 
 struct Run {
@@ -99,16 +80,7 @@ fn force_controlled(params: &ContactParameters) -> Run {
 }
 
 fn force_controlled_with(params: &ContactParameters, settings: &SolverSettings) -> Run {
-    let (mut m, faces, _) = layer();
-    let c = m.nodes.len();
-    let centre = [0.0, 0.0, H + R + GAP0];
-    m.nodes.push(centre);
-    let mut rb = RigidBody::new("femur", centre);
-    rb.tied_nodes = vec![c];
-    rb.translation = [Some(0.0), Some(0.0), None];
-    rb.rotation = RotationBc::Prescribed([0.0; 3]);
-    rb.force = [0.0, 0.0, -LOAD];
-    m.rigid_bodies.push(rb);
+    let (m, faces, c) = layer();
     let mut sphere = RigidSphere::new(&m, &faces, c, R, params).unwrap();
     let moved = sphere.close_gap_along(&m, m.rigid_bodies[0].force).unwrap();
     assert!((moved - GAP0).abs() < 1e-12, "gap closure moved {moved}");
@@ -153,9 +125,10 @@ fn force_controlled_with(params: &ContactParameters, settings: &SolverSettings) 
 }
 
 fn displacement_controlled(params: &ContactParameters, indentation: f64) -> f64 {
-    let (mut m, faces, _) = layer();
-    let c = m.nodes.len();
-    m.nodes.push([0.0, 0.0, H + R]);
+    let (mut m, faces, c) = layer();
+    // the centre prescribed instead of carried by the rigid body
+    m.rigid_bodies.clear();
+    m.nodes[c] = [0.0, 0.0, H + R];
     prescribe(&mut m, c, 0, 0.0);
     prescribe(&mut m, c, 1, 0.0);
     prescribe(&mut m, c, 2, -indentation);
