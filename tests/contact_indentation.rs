@@ -23,7 +23,7 @@
 //! - near-incompressible (K = 1000 G), the indentation-controlled start with
 //!   projected Newton and loose intermediate increments reaches the same
 //!   equilibrium as plain force control (to 1e-6 relative, the Newton
-//!   tolerance's order) in at most 50 Newton iterations, where plain force
+//!   tolerance's order) in at most 40 Newton iterations, where plain force
 //!   control needs over 150.
 
 use crate::common;
@@ -135,7 +135,7 @@ fn near_incompressible_fast_path_reaches_the_plain_equilibrium() {
     .solve(None)
     .unwrap();
     let its = |r: &IndentationResult| r.history.iterations.len();
-    assert!(its(&fast) <= 50, "fast path: {} iterations", its(&fast));
+    assert!(its(&fast) <= 40, "fast path: {} iterations", its(&fast));
     assert!(its(&plain) > 150, "plain path: {} iterations", its(&plain));
     let rel = (fast.indentation - plain.indentation).abs() / plain.indentation;
     assert!(
