@@ -12,7 +12,7 @@
 //! (the knee meshes and solves in one).
 //!
 //! Adding a specimen kind is: a row in the schema (`study/schema.rs`), its
-//! typed value (`study/typed.rs`), a module here implementing [`Specimen`],
+//! typed value (`study/typed/`), a module here implementing [`Specimen`],
 //! and a line in [`all`]. See `docs/architecture.md`.
 
 pub mod block;
