@@ -173,6 +173,63 @@ fn m4_left_six_models_share_one_mesh_topology() {
     assert!(counts.windows(2).all(|w| w[0] == w[1]), "{counts:?}");
 }
 
+/// Model 3 on m3 left, whose femoral bone rises up to 8.6 mm above the
+/// Eq. 2 sphere beyond the acetabulum: built, with at least
+/// `min_thickness` of cartilage everywhere, the sphere itself wherever it
+/// leaves that much, the clamp reported, and a mesh without inverted
+/// elements. m4 left's Model 3 is the plain sphere (nothing reported).
+#[test]
+fn smoothed_model_keeps_min_thickness_on_a_real_bone_and_says_where() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/data/libhip/");
+    let f = "m3_cg_jnt_lhip_fc_wo_gap.stl";
+    let a = "m3_cg_jnt_lhip_ac_wo_gap.stl";
+    let p = SurfaceHipParams::new(f, a, LengthUnit::Mm, InputFrame::Lps, Side::Left);
+    let read = |n: &str| std::fs::read(format!("{dir}{n}")).unwrap();
+    let hip = Arc::new(SurfaceHip::build(&p, &read(f), &read(a)).unwrap());
+    let g = surface_variant(&hip, Variant::SmoothedCartilage, None).unwrap();
+    assert_eq!(g.floored.len(), 2, "{:?}", g.floored);
+    assert!(
+        g.floored[0].starts_with("Model 3: the femoral bone rises to within 0.3 mm of the Eq. 2 sphere on 959 of 11060 femoral directions (0 of them facing acetabular cartilage)"),
+        "{:?}",
+        g.floored
+    );
+    let fits = &hip.fits;
+    let (cf, ca) = (fits.femur_sphere.centre, fits.acetabulum_sphere.centre);
+    let sphere = arthro::geometry::surface::Surface::Sphere {
+        centre: std::array::from_fn(|k| 0.5 * (cf[k] + ca[k])),
+        radius: 0.5 * (fits.femur_sphere.radius + fits.acetabulum_sphere.radius),
+    };
+    let t = p.min_thickness;
+    let mut lifted = 0;
+    for &u in &hip.femoral_directions {
+        let (bone, art, s) = (
+            g.femoral_bone.radius(u),
+            g.femoral_articular.radius(u),
+            sphere.radius(u),
+        );
+        assert!(art - bone >= t - 1e-9, "{u:?}: {}", art - bone);
+        if s - bone >= t {
+            assert_eq!(art, s);
+        } else {
+            lifted += 1;
+        }
+    }
+    assert_eq!(lifted, 959);
+    let m = mesh_surface_hip(
+        &g,
+        &MeshParams {
+            element_size: 3.0,
+            ..MeshParams::coarse()
+        },
+    )
+    .unwrap();
+    assert!(check_quality(&m).unwrap().min_scaled_jacobian > 0.0);
+    let (p4, fc, ac) = m4_left();
+    let m4 = Arc::new(SurfaceHip::build(&p4, &fc, &ac).unwrap());
+    let g4 = surface_variant(&m4, Variant::SmoothedCartilage, None).unwrap();
+    assert!(g4.floored.is_empty(), "{:?}", g4.floored);
+}
+
 #[test]
 fn wrong_units_and_side_are_refused() {
     let (p, fc, ac) = m4_left();

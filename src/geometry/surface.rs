@@ -46,6 +46,16 @@ pub enum Surface {
         /// Signed offset (mm).
         offset: f64,
     },
+    /// `surface` kept on one side of `limit` along every ray:
+    /// `max(surface, limit)` (`above`) or `min(surface, limit)`.
+    Clamped {
+        /// The surface.
+        surface: Box<Surface>,
+        /// The surface it may not cross.
+        limit: Box<Surface>,
+        /// Kept outside `limit` (true) or inside it.
+        above: bool,
+    },
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -70,6 +80,18 @@ impl Surface {
             Surface::Conchoid { centre, axis, a, b } => conchoid_ray(u, *centre, *axis, *a, *b),
             Surface::Sheet(sheet) => sheet.radius(u),
             Surface::RadialOffset { base, offset } => base.radius(u) + offset,
+            Surface::Clamped {
+                surface,
+                limit,
+                above,
+            } => {
+                let (s, l) = (surface.radius(u), limit.radius(u));
+                match (s.is_nan() || l.is_nan(), *above) {
+                    (true, _) => s,
+                    (false, true) => s.max(l),
+                    (false, false) => s.min(l),
+                }
+            }
         }
     }
 }
@@ -102,6 +124,46 @@ fn conchoid_ray(u: [f64; 3], c: [f64; 3], n: [f64; 3], a: f64, b: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn clamped_surfaces_stay_on_their_side_of_the_limit() {
+        let sphere = |r: f64| Surface::Sphere {
+            centre: [0.0, 0.0, 0.5],
+            radius: r,
+        };
+        let above = Surface::Clamped {
+            surface: Box::new(sphere(25.0)),
+            limit: Box::new(Surface::RadialOffset {
+                base: Box::new(sphere(24.9)),
+                offset: 0.3,
+            }),
+            above: true,
+        };
+        let below = Surface::Clamped {
+            surface: Box::new(sphere(25.0)),
+            limit: Box::new(sphere(25.2)),
+            above: false,
+        };
+        for u in [[0.0, 0.0, 1.0], [0.6, 0.0, 0.8], [0.0, -1.0, 0.0]] {
+            let (s, b) = (sphere(25.0).radius(u), sphere(24.9).radius(u));
+            assert_eq!(above.radius(u), s.max(b + 0.3));
+            assert!(above.radius(u) - b >= 0.3 - 1e-12);
+            assert_eq!(below.radius(u), s.min(sphere(25.2).radius(u)));
+        }
+        // a limit the ray misses leaves the surface as it is
+        let missed = Surface::Clamped {
+            surface: Box::new(sphere(25.0)),
+            limit: Box::new(Surface::Sphere {
+                centre: [100.0, 0.0, 0.0],
+                radius: 1.0,
+            }),
+            above: true,
+        };
+        assert_eq!(
+            missed.radius([0.0, 0.0, 1.0]),
+            sphere(25.0).radius([0.0, 0.0, 1.0])
+        );
+    }
 
     #[test]
     fn sphere_and_conchoid_rays() {

@@ -784,14 +784,19 @@ pub struct SurfaceHipGeometry {
     pub bone_rigid: bool,
     /// Constant cartilage thickness of Models 1, 4, 5 (mm).
     pub constant_thickness: Option<f64>,
+    /// Where Model 3's Eq. 2 sphere was held `min_thickness` off a bone,
+    /// in words (empty for the other models and where it never was).
+    pub floored: Vec<String>,
 }
 
 /// Build `variant` on the subject-specific surface hip by the paper's
 /// equations, as [`super::variant::apply_variant`] does for the synthetic
 /// hip: Model 1 offsets the real bone interfaces by Eq. 1's `t` along the
 /// rays; Model 3 puts both articular surfaces on the Eq. 2 sphere about the
-/// midpoint of the fitted centres; Models 4 and 5 replace the bones by the
-/// best-fit spheres and conchoids, articular surfaces `t` from them.
+/// midpoint of the fitted centres, kept `min_thickness` off each real bone
+/// where the bone rises to it (reported in `floored`; docs/surface-hip.md);
+/// Models 4 and 5 replace the bones by the best-fit spheres and conchoids,
+/// articular surfaces `t` from them.
 pub fn surface_variant(
     ssm: &Arc<SurfaceHip>,
     variant: Variant,
@@ -827,6 +832,7 @@ pub fn surface_variant(
         acetabular_bone: sheet(&ssm.acetabular_bone),
         bone_rigid: false,
         constant_thickness: None,
+        floored: Vec::new(),
     };
     match variant {
         Variant::SubjectSpecific => {}
@@ -848,8 +854,28 @@ pub fn surface_variant(
                 centre: std::array::from_fn(|k| 0.5 * (cf[k] + ca[k])),
                 radius: eq2_radius(f),
             };
-            g.femoral_articular = s.clone();
-            g.acetabular_articular = s;
+            let t = ssm.params.min_thickness;
+            // a real bone is not a sphere: where it rises to within
+            // min_thickness of the Eq. 2 sphere, the articular surface keeps
+            // min_thickness of cartilage on it (reported, with how much and
+            // whether the acetabular cartilage is opposite)
+            g.floored = floor_report(ssm, &s, &g.femoral_bone, &g.acetabular_bone, t);
+            g.femoral_articular = Surface::Clamped {
+                surface: Box::new(s.clone()),
+                limit: Box::new(Surface::RadialOffset {
+                    base: Box::new(g.femoral_bone.clone()),
+                    offset: t,
+                }),
+                above: true,
+            };
+            g.acetabular_articular = Surface::Clamped {
+                surface: Box::new(s),
+                limit: Box::new(Surface::RadialOffset {
+                    base: Box::new(g.acetabular_bone.clone()),
+                    offset: -t,
+                }),
+                above: false,
+            };
         }
         Variant::Sphere => {
             let (fs, as_) = (&f.femur_sphere, &f.acetabulum_sphere);
@@ -922,6 +948,53 @@ pub fn surface_variant(
         }
     }
     Ok(g)
+}
+
+/// Where Model 3's sphere `s` comes within `t` of the femoral bone (over
+/// the femoral cartilage region) or of the acetabular bone (over the
+/// acetabular region): the share of directions, the largest lift, and for
+/// the femur how many of them face acetabular cartilage.
+fn floor_report(
+    ssm: &SurfaceHip,
+    s: &Surface,
+    femoral_bone: &Surface,
+    acetabular_bone: &Surface,
+    t: f64,
+) -> Vec<String> {
+    let mut out = Vec::new();
+    let lifts = |dirs: &[[f64; 3]], lift: &dyn Fn([f64; 3]) -> f64| -> Vec<([f64; 3], f64)> {
+        dirs.iter()
+            .map(|&u| (u, lift(u)))
+            .filter(|(_, l)| *l > 0.0)
+            .collect()
+    };
+    let fem = lifts(&ssm.femoral_directions, &|u| {
+        femoral_bone.radius(u) + t - s.radius(u)
+    });
+    if !fem.is_empty() {
+        let opposite = fem
+            .iter()
+            .filter(|(u, _)| ssm.acetabular_articular.radius(*u).is_finite())
+            .count();
+        let most = fem.iter().map(|x| x.1).fold(0.0, f64::max);
+        out.push(format!(
+            "Model 3: the femoral bone rises to within {t} mm of the Eq. 2 sphere on {} of {} femoral directions ({opposite} of them facing acetabular cartilage); the articular surface keeps {t} mm of cartilage there (lifted by up to {most:.3} mm)",
+            fem.len(),
+            ssm.femoral_directions.len()
+        ));
+    }
+    let ace = lifts(&ssm.acetabular_directions, &|u| {
+        s.radius(u) - (acetabular_bone.radius(u) - t)
+    });
+    if !ace.is_empty() {
+        let most = ace.iter().map(|x| x.1).fold(0.0, f64::max);
+        out.push(format!(
+            "Model 3: the acetabular bone comes to within {t} mm of the Eq. 2 sphere on {} of {} acetabular directions; the articular surface keeps {t} mm of cartilage there (lowered by up to {most:.3} mm)",
+            ace.len(),
+            ssm.acetabular_directions.len()
+        ));
+    }
+    out
 }
 
 /// The sample directions of the femoral (`femoral`) or acetabular

@@ -343,6 +343,9 @@ pub fn compute_geometry(
         }
     }
     let g = surface_variant(&ssm, r.variant, r.thickness).map_err(|e| fail(Stage::Geometry, e))?;
+    for note in &g.floored {
+        progress(note);
+    }
     let stats = surface_stats(&g);
     let m = fit_metrics(&ssm.fits, &stats);
     let p = &r.surface_hip;
@@ -351,6 +354,7 @@ pub fn compute_geometry(
             "variant": r.variant,
             "constant_thickness_mm": g.constant_thickness,
             "bone_rigid": g.bone_rigid,
+            "model3_floor": g.floored,
             "stats_mm": stats,
             "surfaces": ssm.reports,
             "specimen_frame": "patient right, anterior, superior (RAS); origin at the femoral head centre",
