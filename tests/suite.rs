@@ -56,6 +56,7 @@ mod language_fuzz;
 mod measure_stage;
 mod measured_fuzz;
 mod mesh_quality;
+mod population_claims;
 mod reading_results;
 mod regions;
 mod runner_cache;

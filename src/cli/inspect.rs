@@ -269,6 +269,7 @@ pub(super) fn show(file: &Path, wide: bool, json: bool) -> Result<ExitCode, Stri
     if !claims_out.is_empty() {
         println!();
         print!("{}", report::wrap(&report::claims_table(&claims_out), w));
+        print!("{}", report::population::population_tables(&claims_out));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -139,6 +139,7 @@ pub(super) fn run_study(
             "{}",
             report::wrap(&report::claims_table(&verdicts), width(wide))
         );
+        print!("{}", report::population::population_tables(&verdicts));
     }
     let counts = report.counts();
     let summary: Vec<String> = counts.iter().map(|(k, v)| format!("{v} {k}")).collect();

@@ -140,8 +140,46 @@ pub struct ClaimItem {
     pub fors: Vec<ClaimFor>,
     /// Conditions that must all hold for every binding.
     pub checks: Vec<CheckLit>,
+    /// `across H in specimens`: the population the claim is counted over.
+    pub across: Vec<ClaimFor>,
+    /// `summarize expr`: a quantity reported as mean and spread across the
+    /// population.
+    pub summaries: Vec<SummaryLit>,
+    /// `expect ...`: what the population should show.
+    pub expects: Vec<ExpectLit>,
     /// The whole claim.
     pub span: Span,
+}
+
+/// `summarize expr`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SummaryLit {
+    /// The summarized quantity.
+    pub expr: Expr,
+    /// The expression as written.
+    pub text: String,
+    /// The whole entry.
+    pub span: Span,
+}
+
+/// `expect ...` of a population claim.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpectLit {
+    /// What is expected.
+    pub kind: ExpectKind,
+    /// The expectation as written (without `expect`).
+    pub text: String,
+    /// The whole entry.
+    pub span: Span,
+}
+
+/// The forms of an expectation.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ExpectKind {
+    /// `at least 10 of 14` or `at least 70%`.
+    AtLeast(QuantityLit, Option<QuantityLit>),
+    /// `mean in [1.5, 2.5]`, `sd <= 0.3`.
+    Statistic(Spanned<String>, ComparisonLit),
 }
 
 /// `calibrate name { fit path in [low, high], objective = rms, ... }`, and

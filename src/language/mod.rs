@@ -58,6 +58,12 @@ fn parts(pair: Pair<'_, Rule>) -> impl Iterator<Item = Pair<'_, Rule>> {
                 | Rule::kw_calibrate
                 | Rule::kw_candidate
                 | Rule::kw_fit
+                | Rule::kw_across
+                | Rule::kw_summarize
+                | Rule::kw_expect
+                | Rule::kw_at
+                | Rule::kw_least
+                | Rule::kw_of
         )
     })
 }
@@ -245,6 +251,9 @@ fn claim(pair: Pair<'_, Rule>) -> ClaimItem {
     let mut fields = Vec::new();
     let mut fors = Vec::new();
     let mut checks = Vec::new();
+    let mut across = Vec::new();
+    let mut summaries = Vec::new();
+    let mut expects = Vec::new();
     for p in inner {
         match p.as_rule() {
             Rule::field => fields.push(field(p)),
@@ -265,32 +274,60 @@ fn claim(pair: Pair<'_, Rule>) -> ClaimItem {
                 let text = p.as_str().trim_start_matches("check").trim().to_string();
                 let mut it = parts(p);
                 let lhs = expr(it.next().expect("check lhs"));
-                let cmp = it.next().expect("check comparison");
-                let comparison = match cmp.as_rule() {
-                    Rule::cmp_in => {
-                        let mut c = parts(cmp);
-                        let lo = expr(c.next().expect("band low"));
-                        let hi = expr(c.next().expect("band high"));
-                        ComparisonLit::In(lo, hi)
-                    }
-                    Rule::cmp_within => {
-                        let mut c = cmp.into_inner();
-                        let tol = quantity(c.next().expect("tolerance"));
-                        let target = expr(c.next().expect("target"));
-                        ComparisonLit::Within(tol, target)
-                    }
-                    _ => {
-                        let mut c = cmp.into_inner();
-                        let rel = spanned_str(c.next().expect("relation"));
-                        let rhs = expr(c.next().expect("rhs"));
-                        ComparisonLit::Relation(rel, rhs)
-                    }
-                };
+                let comparison = comparison(it.next().expect("check comparison"));
                 checks.push(CheckLit {
                     lhs,
                     comparison,
                     text,
                     span: cspan,
+                });
+            }
+            Rule::claim_across => {
+                let mut it = parts(p);
+                let var = spanned_str(it.next().expect("across variable"));
+                let dom = it.next().expect("across domain");
+                let domain = match dom.as_rule() {
+                    Rule::ident_list => {
+                        ForDomain::Names(dom.into_inner().map(spanned_str).collect())
+                    }
+                    _ => ForDomain::All(spanned_str(dom)),
+                };
+                across.push(ClaimFor { var, domain });
+            }
+            Rule::claim_summary => {
+                let sspan: Span = p.as_span().into();
+                let text = p
+                    .as_str()
+                    .trim_start_matches("summarize")
+                    .trim()
+                    .to_string();
+                let e = expr(parts(p).next().expect("summarized expression"));
+                summaries.push(SummaryLit {
+                    expr: e,
+                    text,
+                    span: sspan,
+                });
+            }
+            Rule::claim_expect => {
+                let espan: Span = p.as_span().into();
+                let text = p.as_str().trim_start_matches("expect").trim().to_string();
+                let e = parts(p).next().expect("expectation");
+                let kind = match e.as_rule() {
+                    Rule::expect_count => {
+                        let mut q = parts(e).map(quantity);
+                        let count = q.next().expect("expected count");
+                        ExpectKind::AtLeast(count, q.next())
+                    }
+                    _ => {
+                        let mut it = e.into_inner();
+                        let stat = spanned_str(it.next().expect("statistic"));
+                        ExpectKind::Statistic(stat, comparison(it.next().expect("comparison")))
+                    }
+                };
+                expects.push(ExpectLit {
+                    kind,
+                    text,
+                    span: espan,
                 });
             }
             r => unreachable!("unexpected claim part {r:?}"),
@@ -301,7 +338,34 @@ fn claim(pair: Pair<'_, Rule>) -> ClaimItem {
         fields,
         fors,
         checks,
+        across,
+        summaries,
+        expects,
         span,
+    }
+}
+
+/// A check's or an expectation's comparison.
+fn comparison(cmp: Pair<'_, Rule>) -> ComparisonLit {
+    match cmp.as_rule() {
+        Rule::cmp_in => {
+            let mut c = parts(cmp);
+            let lo = expr(c.next().expect("band low"));
+            let hi = expr(c.next().expect("band high"));
+            ComparisonLit::In(lo, hi)
+        }
+        Rule::cmp_within => {
+            let mut c = cmp.into_inner();
+            let tol = quantity(c.next().expect("tolerance"));
+            let target = expr(c.next().expect("target"));
+            ComparisonLit::Within(tol, target)
+        }
+        _ => {
+            let mut c = cmp.into_inner();
+            let rel = spanned_str(c.next().expect("relation"));
+            let rhs = expr(c.next().expect("rhs"));
+            ComparisonLit::Relation(rel, rhs)
+        }
     }
 }
 
@@ -583,6 +647,12 @@ fn describe(rule: Rule) -> &'static str {
         | Rule::boolean => "a value",
         Rule::unit => "a unit",
         Rule::claim_for | Rule::claim_check => "`for`, `check` or a field",
+        Rule::claim_across | Rule::claim_summary | Rule::claim_expect => {
+            "`across`, `summarize`, `expect`, `for`, `check` or a field"
+        }
+        Rule::expect_count | Rule::expect_stat => {
+            "an expectation (`at least 10 of 14`, `at least 70%`, `mean in [a, b]`)"
+        }
         Rule::expr | Rule::term | Rule::metric_ref | Rule::negated => "an expression",
         Rule::cmp_in | Rule::cmp_within | Rule::cmp_op | Rule::relation => {
             "a comparison (`in [a, b]`, `within x of y`, `<`, `>`)"
@@ -677,6 +747,44 @@ mod tests {
         assert_eq!(c.checks.len(), 3);
         assert!(matches!(c.checks[0].lhs, Expr::Binary(_, BinOp::Div, _, _)));
         assert!(matches!(c.checks[1].comparison, ComparisonLit::Within(..)));
+    }
+
+    #[test]
+    fn parses_population_claims() {
+        let doc = parse(
+            "claim c {\n across H in specimens\n for L in loads\n check p[m1/H/L] >= p[ssm/H/L]\n expect at least 10 of 14\n}\nclaim d {\n across H in [a, b]\n summarize p[m1/H/w] / p[ssm/H/w]\n expect mean in [1.5, 2.5]\n}\nclaim e {\n across H in specimens\n check p[m1/H/w] > 1 MPa\n expect at least 70%\n}",
+        )
+        .unwrap();
+        let claims: Vec<&ClaimItem> = doc
+            .items
+            .iter()
+            .filter_map(|i| match i {
+                Item::Claim(c) => Some(c),
+                _ => None,
+            })
+            .collect();
+        let (c, d, e) = (claims[0], claims[1], claims[2]);
+        assert_eq!((c.across.len(), c.fors.len(), c.checks.len()), (1, 1, 1));
+        assert_eq!(c.across[0].var.node, "H");
+        let ExpectKind::AtLeast(k, Some(n)) = &c.expects[0].kind else {
+            panic!("{:?}", c.expects)
+        };
+        assert_eq!(
+            (k.number.text.as_str(), n.number.text.as_str()),
+            ("10", "14")
+        );
+        assert_eq!(c.expects[0].text, "at least 10 of 14");
+        assert_eq!(d.summaries[0].text, "p[m1/H/w] / p[ssm/H/w]");
+        let ExpectKind::Statistic(stat, ComparisonLit::In(..)) = &d.expects[0].kind else {
+            panic!("{:?}", d.expects)
+        };
+        assert_eq!(stat.node, "mean");
+        let ExpectKind::AtLeast(p, None) = &e.expects[0].kind else {
+            panic!("{:?}", e.expects)
+        };
+        assert_eq!(p.unit.as_ref().map(|u| u.node.as_str()), Some("%"));
+        // `across`, `expect` and `summarize` are keywords only in a claim
+        assert!(parse("specimen across = block { expect = 1 }").is_ok());
     }
 
     #[test]

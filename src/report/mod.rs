@@ -8,6 +8,7 @@ pub mod hip;
 pub mod knee;
 pub mod outputs;
 pub mod paraview;
+pub mod population;
 
 use crate::claims::{ClaimOutcome, Verdict};
 use crate::measure::{self, Metrics};
@@ -143,6 +144,10 @@ pub fn claims_table(claims: &[ClaimOutcome]) -> String {
         if let Some(s) = &c.source {
             let _ = writeln!(out, "    source: {s}");
         }
+        if let Some(p) = &c.population {
+            out.push_str(&population::claim_lines(c, p));
+            continue;
+        }
         let mut reasons: Vec<&str> = Vec::new();
         for ch in &c.checks {
             match (ch.passed, ch.value) {
@@ -182,10 +187,14 @@ pub fn claims_table(claims: &[ClaimOutcome]) -> String {
     let count = |v| claims.iter().filter(|c| c.verdict == v).count();
     let _ = writeln!(
         out,
-        "claims: {} reproduced, {} not reproduced, {} not yet computable",
+        "claims: {} reproduced, {} not reproduced, {} not yet computable{}",
         count(Verdict::Reproduced),
         count(Verdict::NotReproduced),
-        count(Verdict::NotComputable)
+        count(Verdict::NotComputable),
+        match count(Verdict::Reported) {
+            0 => String::new(),
+            n => format!(", {n} reported"),
+        }
     );
     out
 }

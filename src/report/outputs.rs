@@ -1,11 +1,12 @@
 //! What a run writes beside its log: the hip's Foxglove pressure scenes and
 //! figures (Anderson 2010 Fig. 3 maps, Fig. 4 bars), the knee's film grids
-//! and figures (Day 2024 Figs. 7–8), and the ParaView files of every solved
+//! and figures (Day 2024 Figs. 7–8), the population verdict grid of a
+//! study with population claims, and the ParaView files of every solved
 //! case. Built on a pool of `jobs` threads, each part collected in case
 //! order, so the files do not depend on scheduling. The CLI prints the
 //! [`Line`]s; nothing here prints.
 
-use super::{figures, hip, knee, paraview};
+use super::{figures, hip, knee, paraview, population};
 use crate::record;
 use crate::runner::RunReport;
 use crate::study::Study;
@@ -59,6 +60,7 @@ pub fn run_outputs(
     }
     let knee = knee::knee_cases(report);
     knee_outputs(&s.name, &knee, run_log, &mut out);
+    population_outputs(s, report, run_log, &mut out);
     match pool
         .install(|| paraview::write_pressure_vtus(&run_log.with_extension(""), &fields, &knee))
     {
@@ -170,6 +172,21 @@ fn knee_outputs(study: &str, cases: &[knee::KneeCase], run_log: &Path, out: &mut
     let maps = figures::write_maps(&knee::knee_maps(study, cases), &figure("knee-maps"));
     let areas = figures::write_bars(&knee::knee_area_bars(study, cases), &figure("knee-areas"));
     for (file, r) in maps.into_iter().chain(areas) {
+        out.lines.push(drawn(file, r));
+    }
+}
+
+/// The population verdict grid `<stamp>-population.png`/`.svg`: one mark
+/// per specimen and trend of the study's population claims; nothing
+/// without them.
+fn population_outputs(s: &Study, report: &RunReport, run_log: &Path, out: &mut RunOutputs) {
+    let verdicts = crate::claims::evaluate(s, &report.cases);
+    let Some(grid) = population::verdict_grid(&s.name, &verdicts) else {
+        return;
+    };
+    let stem = run_log.with_extension("");
+    let stem = format!("{}-population", stem.display());
+    for (file, r) in figures::write_verdicts(&grid, &stem) {
         out.lines.push(drawn(file, r));
     }
 }

@@ -339,6 +339,74 @@ pub struct Claim {
     pub vars: Vec<(String, Vec<String>)>,
     /// Conditions that must hold for every binding.
     pub checks: Vec<Check>,
+    /// A population claim (`across`): counted over specimens.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub population: Option<Population>,
+}
+
+/// How a claim is counted over a population of specimens (`across H in
+/// specimens`): the trend (every check under every other binding) per
+/// specimen, "holds on k of N", or a quantity's mean and spread.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Population {
+    /// The variable naming the specimen (`H`).
+    pub var: String,
+    /// The specimens, in the order written (N of "k of N").
+    pub members: Vec<String>,
+    /// `summarize`: the quantity whose mean and spread are reported.
+    pub summary: Option<Summary>,
+    /// `expect`: what the population should show; none means the trend
+    /// holds on every specimen (a trend) or nothing is expected (a summary).
+    pub expect: Option<Expectation>,
+}
+
+/// A quantity summarized across a population.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// The expression as written.
+    pub text: String,
+    /// Its dimension.
+    pub dim: Dimension,
+    /// The quantity, per specimen.
+    pub expr: ClaimExpr,
+}
+
+/// What a population claim expects.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Expectation {
+    /// As written, e.g. `at least 10 of 14`.
+    pub text: String,
+    /// The test.
+    pub test: ExpectTest,
+}
+
+/// The test of an [`Expectation`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ExpectTest {
+    /// The trend holds on at least this many specimens.
+    AtLeast(usize),
+    /// A statistic of the summarized quantity compares as given (constants
+    /// in SI).
+    Statistic(Statistic, Comparison),
+}
+
+/// A statistic across a population.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Statistic {
+    /// The mean.
+    Mean,
+    /// The sample standard deviation (n − 1).
+    Sd,
+}
+
+impl Statistic {
+    /// The word in the language.
+    pub fn word(self) -> &'static str {
+        match self {
+            Statistic::Mean => "mean",
+            Statistic::Sd => "sd",
+        }
+    }
 }
 
 /// One condition of a claim.

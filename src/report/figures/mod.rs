@@ -13,6 +13,8 @@
 //!
 //! - `maps`: the map grid ([`MapFigure`]) with its colour bar;
 //! - `bars`: the grouped bar chart ([`BarChart`]);
+//! - `verdicts`: the population verdict grid ([`VerdictGrid`]), one mark
+//!   per specimen and trend;
 //! - `raster`: the map interiors as pixels, and `text`: the PNG's text
 //!   (plotters' bitmap backend with the glyphs placed by this crate), the
 //!   two hand-written drawing parts (why, with what was seen and measured,
@@ -28,6 +30,9 @@ mod bars;
 mod maps;
 mod raster;
 mod text;
+mod verdicts;
+
+pub use verdicts::{Mark, VerdictGrid};
 
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, Ranged, ValueFormatter};
@@ -633,6 +638,24 @@ pub fn encode_bars(chart: &BarChart, format: Format) -> Result<Vec<u8>, FigureEr
 pub fn render_bars(chart: &BarChart, path: &Path) -> Result<(), FigureError> {
     let bytes = encode_bars(chart, Format::of(path)?)?;
     write_atomic(path, &bytes)
+}
+
+/// Draw a verdict grid into `<stem>.png` and `<stem>.svg`; each file's
+/// name with its outcome, PNG first.
+pub fn write_verdicts(grid: &VerdictGrid, stem: &str) -> Vec<(String, Result<(), FigureError>)> {
+    Format::ALL
+        .iter()
+        .map(|f| {
+            let file = format!("{stem}.{}", f.extension());
+            let done = encode_verdicts(grid, *f).and_then(|b| write_atomic(Path::new(&file), &b));
+            (file, done)
+        })
+        .collect()
+}
+
+/// Render a verdict grid to the bytes of a `format` file.
+pub fn encode_verdicts(grid: &VerdictGrid, format: Format) -> Result<Vec<u8>, FigureError> {
+    encode(&verdicts::GridLayout::new(grid)?, format)
 }
 
 #[cfg(test)]

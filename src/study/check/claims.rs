@@ -23,8 +23,11 @@ impl Checker {
                 (k, _) => {
                     self.err(
                         Diagnostic::new(format!("unknown claim field `{k}`"), f.key.span)
-                            .expected("expected `text`, `source`, `for` or `check`")
-                            .maybe_hint(did_you_mean(k, ["text", "source", "for", "check"])),
+                            .expected("expected `text`, `source`, `for`, `check`, `across`, `summarize` or `expect`")
+                            .maybe_hint(did_you_mean(
+                                k,
+                                ["text", "source", "for", "check", "across", "summarize", "expect"],
+                            )),
                     );
                     ok = false;
                 }
@@ -32,7 +35,7 @@ impl Checker {
         }
         // Variables: name → (collection, names).
         let mut vars: Vec<(String, &str, Vec<String>)> = Vec::new();
-        for f in &c.fors {
+        for f in c.fors.iter().chain(&c.across) {
             if vars.iter().any(|v| v.0 == f.var.node) {
                 self.err(
                     Diagnostic::new(
@@ -185,7 +188,8 @@ impl Checker {
                 _ => ok = false,
             }
         }
-        if c.checks.is_empty() {
+        let population = self.population(c, &vars, cols, &checks, &mut ok);
+        if c.checks.is_empty() && c.summaries.is_empty() {
             self.err(
                 Diagnostic::new(format!("claim `{}` has no check", c.name.node), c.name.span)
                     .expected("expected at least one `check ...` line")
@@ -197,8 +201,13 @@ impl Checker {
             name: c.name.node.clone(),
             text,
             source,
-            vars: vars.into_iter().map(|(v, _, n)| (v, n)).collect(),
+            vars: vars
+                .into_iter()
+                .filter(|v| population.as_ref().is_none_or(|p| p.var != v.0))
+                .map(|(v, _, n)| (v, n))
+                .collect(),
             checks,
+            population,
         })
     }
 

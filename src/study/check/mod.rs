@@ -4,6 +4,7 @@
 mod calibration;
 mod claims;
 mod fields;
+mod population;
 mod sweeps;
 
 use super::model::*;
