@@ -70,7 +70,7 @@ const CASES: &[(&str, &str, Mutation, &str)] = &[
         "unknown_block",
         B,
         Append("calibrat fit { }\n"),
-        "error: unknown block `calibrat`\n --> unknown_block.study:8:1\n  |\n8 | calibrat fit { }\n  | ^^^^^^^^ expected one of: study, specimen, material, variant, load, mesh, solver, sensor, pad, executor, sweep, output, claim, calibrate, candidate\n  = hint: did you mean `calibrate`?\n\n1 error in unknown_block.study\n",
+        "error: unknown block `calibrat`\n --> unknown_block.study:8:1\n  |\n8 | calibrat fit { }\n  | ^^^^^^^^ expected one of: study, specimen, material, variant, load, mesh, solver, sensor, pad, diagnosis, executor, sweep, output, claim, calibrate, candidate\n  = hint: did you mean `calibrate`?\n\n1 error in unknown_block.study\n",
     ),
     (
         "too_many_cases",
