@@ -64,8 +64,11 @@ pub enum DeaError {
     /// No facets, non-finite or non-positive inputs.
     #[error("invalid DEA input: {0}")]
     Invalid(String),
-    /// The indenter never touches the springs along the load direction.
-    #[error("no contact within {0} along the load direction")]
+    /// The indenter never touches the springs along the load direction
+    /// (the travel tried, mm: the facets' bounding size).
+    #[error(
+        "no contact within {0:.1} mm of travel along the load direction (the cartilage's bounding size): the load does not press the two surfaces together"
+    )]
     NoContact(f64),
     /// Newton did not converge.
     #[error(
