@@ -27,6 +27,7 @@
 
 #![allow(clippy::needless_range_loop)]
 
+use crate::common;
 use std::process::Command;
 
 use arthro::fe::export::{read_dat_displacements, write_inp};
@@ -35,21 +36,6 @@ use arthro::fe::{
     ElementBlock, FacePressure, Formulation, Material, Model, PrescribedDisplacement, PressureKind,
     SolverSettings, solve,
 };
-
-fn ccx_available() -> bool {
-    let found = Command::new("ccx").arg("-v").output().is_ok();
-    if !found {
-        if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
-            panic!(
-                "CalculiX `ccx` not found on PATH but CI=true: install it with `apt-get install -y calculix-ccx`"
-            );
-        }
-        eprintln!(
-            "SKIP: CalculiX `ccx` not found on PATH; install calculix-ccx to run this cross-check"
-        );
-    }
-    found
-}
 
 fn run_ccx(model: &Model) -> Vec<[f64; 3]> {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -91,7 +77,7 @@ fn run_ccx(model: &Model) -> Vec<[f64; 3]> {
 }
 
 fn compare(name: &str, model: &Model) {
-    if !ccx_available() {
+    if !common::ccx_available() {
         return;
     }
     let sol =
